@@ -1,0 +1,41 @@
+# Two commands for a fresh machine (see README): `make run` and `make test`.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+ENV ?= highway
+PYTHON ?= python3
+
+.PHONY: install run test test-fast bench lint demo-all clean
+
+$(VENV)/.installed: pyproject.toml constraints.txt
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev]'
+	touch $@
+
+install: $(VENV)/.installed
+
+## The main job (until the sweep lands): the IDM/MOBIL expert drives a scenario, figures in reports/figures/.
+run: install
+	$(PY) -m rawmpc_lit.demo env=$(ENV)
+
+## The whole test suite, slow end-to-end tests included.
+test: install
+	$(PY) -m pytest -m "slow or not slow"
+
+## The fast default suite only (what `pytest` runs).
+test-fast: install
+	$(PY) -m pytest
+
+bench: install
+	$(PY) -m rawmpc_lit.bench env
+
+lint: install
+	$(PY) -m ruff check rawmpc_lit tests
+	$(PY) -m ruff format --check rawmpc_lit tests
+
+demo-all: install
+	for env in highway merge exit intersection roundabout racetrack construction_zone emergency_brake; do \
+		$(PY) -m rawmpc_lit.demo env=$$env || exit 1; done
+
+clean:
+	rm -rf outputs .pytest_cache .ruff_cache

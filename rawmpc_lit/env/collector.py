@@ -1,0 +1,205 @@
+"""Parallel interaction over gymnasium's ``AsyncVectorEnv``: worker processes, each with envs.
+
+Lock-step vector stepping waits, every step, for the slowest worker and for a round trip through
+the main process. With one env per process on 2 cores that cost ~30% of the ideal speed-up here
+(stragglers: highway-env step times vary with the traffic). Each worker therefore steps a small
+group of envs in turn (``envs_per_worker``, a ``SyncVectorEnv`` inside the process), which evens out
+the per-step load and amortises the round trip. The collector presents the
+``num_workers * envs_per_worker`` envs as one flat batch.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from functools import partial
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv
+from tqdm.auto import tqdm
+
+from rawmpc_lit.env.events import EVENT_TYPES
+from rawmpc_lit.env.registry import make_env
+
+Policy = Callable[[dict[str, np.ndarray], dict[str, Any]], np.ndarray]
+"""Maps the batched observation and info of the previous step to a ``(num_envs, 3)`` action."""
+
+
+def default_workers() -> int:
+    """The number of cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def expert_policy(obs: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+    """The IDM/MOBIL expert's action (needs scenarios made with ``expert_in_info=True``)."""
+    if "expert_action" not in info:
+        raise KeyError("expert_policy needs the scenario config expert_in_info=True")
+    return np.asarray(info["expert_action"], dtype=np.float32)
+
+
+def constant_policy(action: np.ndarray) -> Policy:
+    """A policy that always applies ``action`` (a (steer, throttle, brake) triple)."""
+    action = np.asarray(action, dtype=np.float32)
+
+    def policy(obs: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+        return np.broadcast_to(action, (len(obs["ego"]), 3)).copy()
+
+    return policy
+
+
+class EnvGroup(gym.Env):
+    """Several scenarios stepped in turn in one process; each resets itself when its episode ends.
+
+    Its spaces are the batched spaces of the group. It never ends as a whole: the members' rewards,
+    terminations and truncations travel in ``info`` (``group_reward`` etc.). The members' info masks
+    (``_key``) are dropped, or they would clash with the outer vector env's, and so is
+    ``final_obs`` (the observation that ended an episode), which would cross the pipe every step.
+    """
+
+    def __init__(self, env_fns: list[Callable[[], gym.Env]]) -> None:
+        self.members = SyncVectorEnv(env_fns, autoreset_mode=AutoresetMode.SAME_STEP)
+        self.observation_space = self.members.observation_space
+        self.action_space = self.members.action_space
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        seeds = None if seed is None else [seed + i for i in range(self.members.num_envs)]
+        obs, info = self.members.reset(seed=seeds, options=options)
+        return obs, _without_masks(info)
+
+    def step(self, action: np.ndarray):
+        obs, reward, terminated, truncated, info = self.members.step(action)
+        info = _without_masks(info)
+        info.pop("final_obs", None)
+        info.update(group_reward=reward, group_terminated=terminated, group_truncated=truncated)
+        return obs, 0.0, False, False, info
+
+    def close(self) -> None:
+        self.members.close()
+
+
+def _without_masks(info: dict[str, Any]) -> dict[str, Any]:
+    return {
+        key: _without_masks(value) if isinstance(value, dict) else value
+        for key, value in info.items()
+        if not key.startswith("_")
+    }
+
+
+def _flatten(value: Any, workers: int, group: int) -> Any:
+    """Merge the (worker, member) axes of nested vector data; drop the workers' own masks."""
+    if isinstance(value, dict):
+        return {
+            key: _flatten(item, workers, group)
+            for key, item in value.items()
+            if not key.startswith("_")
+        }
+    if isinstance(value, np.ndarray) and value.shape[:2] == (workers, group):
+        return value.reshape(workers * group, *value.shape[2:])
+    return value
+
+
+@dataclass
+class Rollout:
+    """Steps ``(T, num_envs, ...)``; ``obs[t]`` is what the policy saw choosing ``actions[t]``."""
+
+    obs: dict[str, np.ndarray]
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    events: np.ndarray
+    """``(T, num_envs, len(EVENT_TYPES))`` events of each step, in ``EVENT_TYPES`` order."""
+    episode_returns: list[float] = field(default_factory=list)
+
+    @property
+    def num_steps(self) -> int:
+        return int(self.actions.shape[0] * self.actions.shape[1])
+
+
+class ParallelCollector:
+    """Steps ``num_workers * envs_per_worker`` copies of a scenario; finished episodes reset."""
+
+    def __init__(
+        self,
+        env_id: str,
+        config: Mapping[str, Any] | None = None,
+        num_workers: int | None = None,
+        envs_per_worker: int = 2,
+        seed: int = 0,
+    ) -> None:
+        self.num_workers = num_workers or default_workers()
+        if self.num_workers < 1 or envs_per_worker < 1:
+            raise ValueError(
+                "num_workers and envs_per_worker must be >= 1, "
+                f"got {self.num_workers}, {envs_per_worker}"
+            )
+        self.envs_per_worker = envs_per_worker
+        self.num_envs = self.num_workers * envs_per_worker
+        member = partial(make_env, env_id, dict(config or {}))
+        group = partial(EnvGroup, [member] * envs_per_worker)
+        self.envs = AsyncVectorEnv([group] * self.num_workers, shared_memory=True)
+        obs, info = self.envs.reset(
+            seed=[seed + w * envs_per_worker for w in range(self.num_workers)]
+        )
+        self.obs, self.info = self._flat(obs), self._flat(info)
+        self._returns = np.zeros(self.num_envs)
+
+    def _flat(self, value: Any) -> Any:
+        return _flatten(value, self.num_workers, self.envs_per_worker)
+
+    def collect(self, policy: Policy, steps: int, progress: bool = False) -> Rollout:
+        """Run ``steps`` vector steps (``steps * num_envs`` environment steps)."""
+        if steps < 1:
+            raise ValueError(f"steps must be >= 1, got {steps}")
+        obs_log: dict[str, list[np.ndarray]] = {key: [] for key in self.obs}
+        actions, rewards, terminated, truncated, events = [], [], [], [], []
+        finished: list[float] = []
+        grouped = (self.num_workers, self.envs_per_worker, 3)
+        for _ in tqdm(range(steps), desc="collect", disable=not progress, unit="step"):
+            action = np.asarray(policy(self.obs, self.info), dtype=np.float32)
+            for key, value in self.obs.items():
+                obs_log[key].append(value.copy())
+            obs, _, _, _, info = self.envs.step(action.reshape(grouped))
+            self.obs, self.info = self._flat(obs), self._flat(info)
+            reward = self.info["group_reward"]
+            term, trunc = self.info["group_terminated"], self.info["group_truncated"]
+            events.append(_events_of(self.info, term | trunc))
+            self._returns += reward
+            for i in np.flatnonzero(term | trunc):
+                finished.append(float(self._returns[i]))
+                self._returns[i] = 0.0
+            actions.append(action)
+            rewards.append(reward)
+            terminated.append(term)
+            truncated.append(trunc)
+        return Rollout(
+            obs={key: np.stack(values) for key, values in obs_log.items()},
+            actions=np.stack(actions),
+            rewards=np.stack(rewards).astype(np.float32),
+            terminated=np.stack(terminated),
+            truncated=np.stack(truncated),
+            events=np.stack(events),
+            episode_returns=finished,
+        )
+
+    def close(self) -> None:
+        self.envs.close()
+
+    def __enter__(self) -> ParallelCollector:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _events_of(info: dict[str, Any], done: np.ndarray) -> np.ndarray:
+    """Per-env event vector of the step; finished envs report theirs in ``final_info``."""
+    final = info.get("final_info", {}).get("events", {})
+    out = np.zeros((len(done), len(EVENT_TYPES)), dtype=np.float32)
+    for j, name in enumerate(EVENT_TYPES):
+        current = np.asarray(info["events"][name], dtype=np.float32)
+        out[:, j] = np.where(done, np.asarray(final.get(name, current), dtype=np.float32), current)
+    return out

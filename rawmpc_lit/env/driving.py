@@ -1,0 +1,222 @@
+"""``DrivingScenario``: what every scenario of the suite adds on top of its highway-env task.
+
+Mixed in before a highway-env environment class, it replaces the task's action and observation
+with the paper's (``DrivingAction``, ``DrivingObservation``), gives each episode a route and a goal
+``p*``, detects the per-step events, applies the weather, and ends episodes by the suite's rules:
+
+- terminated: a collision (``terminate_on_collision``), the route completed, off the road for more
+  than ``offroad_patience`` seconds, or slower than ``stuck_speed`` for ``stuck_patience`` seconds;
+- truncated: ``time_limit`` seconds elapsed.
+
+The reward is the negative per-step cost of Eq. 6 without discounting: metres of route progress
+minus ``sum_j lambda_j * E_j`` over the step's events.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from highway_env.envs.common.abstract import AbstractEnv
+
+from rawmpc_lit.env.action import DrivingAction, validate_action
+from rawmpc_lit.env.events import EVENT_TYPES, EventMonitor, StepEvents
+from rawmpc_lit.env.observation import DrivingObservation, to_frame
+from rawmpc_lit.env.raster import network_lanes, tiles_for
+from rawmpc_lit.env.route import Route, RouteTracker
+from rawmpc_lit.env.vehicles import ExpertDriver, apply_friction
+from rawmpc_lit.env.weather import resolve_weather
+
+DEFAULT_EVENT_WEIGHTS = {
+    "collision_vehicle": 30.0,
+    "collision_static": 30.0,
+    "off_road": 10.0,
+    "rule_violation": 15.0,
+}
+
+
+def deep_update(base: dict[str, Any], delta: Mapping[str, Any]) -> dict[str, Any]:
+    """Recursively merge ``delta`` into ``base`` (in place) and return it."""
+    for key, value in delta.items():
+        if isinstance(value, Mapping) and isinstance(base.get(key), dict):
+            deep_update(base[key], value)
+        else:
+            base[key] = value
+    return base
+
+
+class DrivingScenario(AbstractEnv):
+    """Mixin for a highway-env task; subclasses say where the route goes (``_make_route``)."""
+
+    base_env_id: str = ""
+    """The highway-env task this scenario derives from (the benchmark's raw reference)."""
+
+    @classmethod
+    def default_config(cls) -> dict:
+        config = super().default_config()
+        config["observation"] = {
+            "rows": 64,
+            "cols": 64,
+            "resolution": 1.0,
+            "ahead": 40.0,
+            "velocity_channels": False,
+            "tile_resolution": 0.25,
+        }
+        config["action"] = {
+            "max_acceleration": 3.0,
+            "max_braking": 8.0,
+            "max_steering": float(np.pi / 4),
+        }
+        config.update(
+            {
+                "simulation_frequency": 10,
+                "policy_frequency": 2,
+                "time_limit": 40.0,
+                "weather": "sunny",
+                "event_weights": dict(DEFAULT_EVENT_WEIGHTS),
+                "speed_tolerance": 1.0,
+                "offroad_margin": 0.5,
+                "terminate_on_collision": True,
+                "offroad_patience": 2.0,
+                "stuck_patience": 15.0,
+                "stuck_speed": 0.5,
+                "expert_in_info": False,
+                "expert_target_speed": None,
+                "offscreen_rendering": True,
+            }
+        )
+        return config
+
+    def configure(self, config: Mapping[str, Any] | None) -> None:
+        if config:
+            unknown = set(config) - set(self.config)
+            if unknown:
+                raise ValueError(f"{type(self).__name__}: unknown config keys {sorted(unknown)}")
+            deep_update(self.config, config)
+        super().configure(None)
+        self.weather = resolve_weather(self.config["weather"])
+        missing = set(EVENT_TYPES) - set(self.config["event_weights"])
+        if missing:
+            raise ValueError(f"event_weights lacks {sorted(missing)}")
+
+    def define_spaces(self) -> None:
+        self.observation_type = DrivingObservation(self, **self.config["observation"])
+        self.action_type = DrivingAction(
+            self, friction=self.weather.friction, **self.config["action"]
+        )
+        self.observation_space = self.observation_type.space()
+        self.action_space = self.action_type.space()
+
+    # -- episode set-up ---------------------------------------------------------------------
+    def _make_route(self) -> Route:
+        raise NotImplementedError(f"{type(self).__name__} must define its route")
+
+    def _reset(self) -> None:
+        super()._reset()
+        ego = self.vehicle
+        self.tiles = tiles_for(self.road.network, self.observation_type.spec)
+        self.route_tracker = RouteTracker(self.road.network, self._make_route())
+        self.route_tracker.update(ego.position)
+        self.start_pose = (ego.position.copy(), float(ego.heading))
+        self.sensor_rng = np.random.default_rng(int(self.np_random.integers(2**63)))
+        self.event_monitor = EventMonitor(
+            network_lanes(self.road.network),
+            self.config["speed_tolerance"],
+            self.config["offroad_margin"],
+        )
+        self.yaw_rate = 0.0
+        self.events = StepEvents()
+        self.event_counts = dict.fromkeys(EVENT_TYPES, 0)
+        self.offroad_time = self.stuck_time = 0.0
+        self.termination: str | None = None
+        self._apply_weather()
+        target = self.config["expert_target_speed"] or ego.lane.speed_limit or 25.0
+        route = self.route_tracker.route.lane_indices()
+        self.expert = ExpertDriver(self.road, ego, route, target, self.weather.friction)
+
+    def _apply_weather(self) -> None:
+        for vehicle in self.road.vehicles:
+            if vehicle is not self.vehicle:
+                apply_friction(vehicle, self.weather.friction)
+
+    # -- stepping ---------------------------------------------------------------------------
+    def step(self, action: Any):
+        return super().step(validate_action(action))
+
+    def _simulate(self, action: np.ndarray | None = None) -> None:
+        ego = self.vehicle
+        self._apply_weather()
+        self.event_monitor.snapshot(self.road)
+        was_crashed, heading = ego.crashed, ego.heading
+        progress = self.route_tracker.progress
+        super()._simulate(action)
+        dt = 1.0 / self.config["policy_frequency"]
+        self.yaw_rate = float(
+            np.arctan2(np.sin(ego.heading - heading), np.cos(ego.heading - heading)) / dt
+        )
+        self.events = self.event_monitor.observe(self.road, ego, was_crashed)
+        for name, fired in self.events.as_dict().items():
+            self.event_counts[name] += int(fired)
+        self.route_tracker.update(ego.position)
+        self.progress_delta = self.route_tracker.progress - progress
+        self.offroad_time = self.offroad_time + dt if self.events.off_road else 0.0
+        self.stuck_time = self.stuck_time + dt if ego.speed < self.config["stuck_speed"] else 0.0
+        self.termination = self._termination_reason()
+
+    def _termination_reason(self) -> str | None:
+        if self.config["terminate_on_collision"] and self.vehicle.crashed:
+            return "collision"
+        if self.route_tracker.complete:
+            return "route_completed"
+        if self.offroad_time > self.config["offroad_patience"]:
+            return "off_road"
+        if self.stuck_time > self.config["stuck_patience"]:
+            return "stuck"
+        return None
+
+    def _rewards(self, action: Any) -> dict[str, float]:
+        """Reward terms. They replace the task's own, which fail on continuous actions (merge and
+        roundabout test ``action in [0, 2]``)."""
+        weights = self.config["event_weights"]
+        terms = {"progress": float(getattr(self, "progress_delta", 0.0))}
+        for name, fired in self.events.as_dict().items():
+            terms[name] = -weights[name] * float(fired)
+        return terms
+
+    def _reward(self, action: Any) -> float:
+        return float(sum(self._rewards(action).values()))
+
+    def _is_terminated(self) -> bool:
+        return self.termination is not None
+
+    def _is_truncated(self) -> bool:
+        return self.termination is None and self.time >= self.config["time_limit"]
+
+    def _info(self, obs: Any, action: Any | None = None) -> dict:
+        tracker = self.route_tracker
+        info = {
+            "speed": float(self.vehicle.speed),
+            "crashed": bool(self.vehicle.crashed),
+            "events": self.events.as_dict(),
+            "event_counts": dict(self.event_counts),
+            "route_progress": float(tracker.progress),
+            "route_length": float(tracker.length),
+            "route_completion": float(tracker.completion),
+            "goal": to_frame(*self.start_pose, tracker.goal).astype(np.float32),
+            "is_success": bool(tracker.complete and not any(self.event_counts.values())),
+            "termination": self.termination,
+            "time": float(self.time),
+            "rewards": self._rewards(action),
+        }
+        if self.config["expert_in_info"]:
+            info["expert_action"] = self.expert_action()
+        return info
+
+    def expert_action(self) -> np.ndarray:
+        """The (steer, throttle, brake) highway-env's IDM/MOBIL driver would apply now."""
+        frames = int(self.config["simulation_frequency"] // self.config["policy_frequency"])
+        acceleration, steering = self.expert.controls(
+            self.road, self.vehicle, frames, 1.0 / self.config["simulation_frequency"]
+        )
+        return self.action_type.from_controls(acceleration, steering)

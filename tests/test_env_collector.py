@@ -1,0 +1,57 @@
+"""The parallel collector: worker processes step the scenarios; episodes reset by themselves."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rawmpc_lit.env import EVENT_TYPES
+from rawmpc_lit.env.collector import ParallelCollector, constant_policy, expert_policy
+
+
+def test_collects_batched_steps_across_workers_and_resets_episodes() -> None:
+    config = {"expert_in_info": True, "time_limit": 2.0, "vehicles_count": 6}
+    with ParallelCollector(
+        "rawmpc/highway-v0", config, num_workers=2, envs_per_worker=2, seed=3
+    ) as c:
+        assert c.num_envs == 4
+        rollout = c.collect(expert_policy, 6)
+    assert rollout.obs["bev"].shape == (6, 4, 5, 64, 64)
+    assert rollout.obs["ego"].shape == (6, 4, 7)
+    assert rollout.actions.shape == (6, 4, 3) and rollout.events.shape == (6, 4, len(EVENT_TYPES))
+    # 2 s at 2 Hz: every env truncates at its 4th step, then starts a new episode.
+    np.testing.assert_array_equal(rollout.truncated[3], True)
+    assert not rollout.truncated[[0, 1, 2, 4, 5]].any()
+    assert len(rollout.episode_returns) == 4
+    assert rollout.obs["ego"][4, :, 1].max() == 0.0  # back at the start of a route
+    assert rollout.num_steps == 24
+    # Envs are seeded apart: their first frames differ.
+    first = rollout.obs["bev"][0]
+    assert not np.array_equal(first[0], first[1]) and not np.array_equal(first[1], first[2])
+
+
+def test_events_reach_the_collector_even_on_the_final_step() -> None:
+    config = {"vehicles_count": 0, "terminate_on_collision": True}
+    steer_off = constant_policy(np.array([0.4, 0.0, 0.0]))
+    with ParallelCollector("rawmpc/highway-v0", config, num_workers=1, envs_per_worker=1) as c:
+        rollout = c.collect(steer_off, 12)
+    off_road = rollout.events[:, 0, EVENT_TYPES.index("off_road")]
+    assert off_road.any()
+    assert rollout.terminated[:, 0].any()  # off the road for too long ends the episode
+    last = int(np.flatnonzero(rollout.terminated[:, 0])[0])
+    assert off_road[last] == 1.0
+
+
+def test_expert_policy_needs_the_expert_in_info() -> None:
+    with pytest.raises(KeyError, match="expert_in_info"):
+        expert_policy({"ego": np.zeros((1, 7))}, {})
+
+
+def test_bad_sizes_are_rejected() -> None:
+    with pytest.raises(ValueError, match="num_workers"):
+        ParallelCollector("rawmpc/highway-v0", envs_per_worker=0)
+    with (
+        pytest.raises(ValueError, match="steps"),
+        ParallelCollector("rawmpc/highway-v0", num_workers=1, envs_per_worker=1) as c,
+    ):
+        c.collect(expert_policy, 0)

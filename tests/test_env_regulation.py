@@ -1,0 +1,59 @@
+"""The memoised right-of-way check changes nothing but speed."""
+
+from __future__ import annotations
+
+import numpy as np
+from highway_env.road.regulation import RegulatedRoad
+
+from rawmpc_lit.env.regulation import FastRegulatedRoad
+from rawmpc_lit.env.scenarios import IntersectionScenario
+
+
+class ReferenceIntersection(IntersectionScenario):
+    """The same scenario on highway-env's own RegulatedRoad."""
+
+    def _make_road(self) -> None:
+        super()._make_road()
+        fast = self.road
+        self.road = RegulatedRoad(network=fast.network, np_random=fast.np_random)
+
+
+def trace(env_cls, seed: int, steps: int) -> list[np.ndarray]:
+    env = env_cls(config={"expert_in_info": True})
+    _, info = env.reset(seed=seed)
+    states = []
+    for _ in range(steps):
+        _, _, terminated, truncated, info = env.step(info["expert_action"])
+        states.append(
+            np.array(
+                [
+                    [*v.position, v.heading, v.speed, getattr(v, "target_speed", 0.0)]
+                    for v in env.road.vehicles
+                ]
+            )
+        )
+        if terminated or truncated:
+            break
+    return states
+
+
+def test_same_trajectories_as_highway_env() -> None:
+    assert isinstance(IntersectionScenario().road, FastRegulatedRoad)
+    for seed in (0, 1, 2):
+        fast, reference = (
+            trace(IntersectionScenario, seed, 25),
+            trace(ReferenceIntersection, seed, 25),
+        )
+        assert len(fast) == len(reference)
+        for a, b in zip(fast, reference, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_some_vehicle_yields_in_the_traced_runs() -> None:
+    yielded = []
+    env = IntersectionScenario()
+    env.reset(seed=1)
+    for _ in range(25):
+        env.step(np.zeros(3))
+        yielded += [getattr(v, "is_yielding", False) for v in env.road.vehicles]
+    assert any(yielded)  # the equivalence above is exercised on real yield decisions

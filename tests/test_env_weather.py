@@ -1,0 +1,67 @@
+"""Rainy weather: a noisier, shorter-sighted sensor and a slipperier road; labels stay true."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rawmpc_lit.env import WEATHER_PRESETS, Weather, make_env
+from rawmpc_lit.env.raster import VEHICLE
+from rawmpc_lit.env.weather import resolve_weather
+
+
+def reset(weather, seed: int = 2, **config):
+    env = make_env("rawmpc/highway-v0", {"weather": weather, **config})
+    obs, _ = env.reset(seed=seed)
+    return env, obs
+
+
+def test_rain_degrades_the_raster_not_the_labels() -> None:
+    _, sunny = reset("sunny")
+    _, rainy = reset("rainy")
+    np.testing.assert_array_equal(sunny["seg"], rainy["seg"])  # same scene, same ground truth
+    assert not np.array_equal(sunny["bev"], rainy["bev"])
+    assert rainy["bev"].min() >= 0.0 and rainy["bev"].max() <= 1.0
+    noise = np.abs(rainy["bev"] - sunny["bev"])
+    assert 0.02 < float(noise.mean()) < 0.2
+
+
+def test_dropout_zeroes_whole_cells() -> None:
+    _, obs = reset({"raster_dropout": 0.3})
+    dead = (obs["bev"] == 0).all(axis=0)
+    _, clean = reset("sunny")
+    alive_before = clean["bev"].any(axis=0)
+    assert 0.2 < dead[alive_before].mean() < 0.4
+
+
+def test_short_sensing_range_hides_far_vehicles_from_the_raster_only() -> None:
+    _, near_only = reset({"sensing_range": 15.0}, vehicles_count=20)
+    drawn = near_only["bev"][2] > 0
+    labelled = near_only["seg"] == VEHICLE
+    assert labelled.sum() > drawn.sum()  # far vehicles are still in the labels
+    assert not (drawn & ~labelled).any()
+
+
+def test_friction_scales_every_vehicles_limits() -> None:
+    env, _ = reset({"friction": 0.5}, vehicles_count=5)
+    u = env.unwrapped
+    assert u.action_type.to_controls(np.array([0.0, 1.0, 0.0]))["acceleration"] == pytest.approx(
+        1.5
+    )
+    others = [v for v in u.road.vehicles if v is not u.vehicle]
+    assert others and all(v.COMFORT_ACC_MAX == pytest.approx(1.5) for v in others)
+    assert all(v.COMFORT_ACC_MIN == pytest.approx(-2.5) for v in others)
+    speed = u.vehicle.speed
+    env.step(np.array([0.0, 0.0, 1.0]))
+    assert u.vehicle.speed == pytest.approx(speed - 0.5 * 8.0 * 0.5, abs=1e-6)
+
+
+def test_presets_and_errors() -> None:
+    assert resolve_weather("sunny") == Weather()
+    assert resolve_weather(WEATHER_PRESETS["rainy"]).friction < 1.0
+    with pytest.raises(ValueError, match="unknown weather 'foggy'"):
+        resolve_weather("foggy")
+    with pytest.raises(ValueError, match="unknown weather fields"):
+        resolve_weather({"fog": 1.0})
+    with pytest.raises(ValueError, match="raster_dropout"):
+        Weather(raster_dropout=1.0)
