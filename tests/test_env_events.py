@@ -39,7 +39,7 @@ def test_drive_into_a_lead_car_is_a_vehicle_collision() -> None:
     assert fired(history, "collision_vehicle")
     assert not fired(history, "collision_static")
     assert history[-1]["termination"] == "collision"
-    assert history[-1]["rewards"]["collision_vehicle"] == -30.0
+    assert env.unwrapped._rewards(None)["collision_vehicle"] == -30.0
 
 
 def test_drive_into_barriers_is_a_static_collision() -> None:

@@ -5,17 +5,9 @@ from __future__ import annotations
 import numpy as np
 from highway_env.road.regulation import RegulatedRoad
 
+from rawmpc_lit.bench.env import ReferenceIntersection
 from rawmpc_lit.env.regulation import FastRegulatedRoad
 from rawmpc_lit.env.scenarios import IntersectionScenario
-
-
-class ReferenceIntersection(IntersectionScenario):
-    """The same scenario on highway-env's own RegulatedRoad."""
-
-    def _make_road(self) -> None:
-        super()._make_road()
-        fast = self.road
-        self.road = RegulatedRoad(network=fast.network, np_random=fast.np_random)
 
 
 def trace(env_cls, seed: int, steps: int) -> list[np.ndarray]:
@@ -39,6 +31,8 @@ def trace(env_cls, seed: int, steps: int) -> list[np.ndarray]:
 
 def test_same_trajectories_as_highway_env() -> None:
     assert isinstance(IntersectionScenario().road, FastRegulatedRoad)
+    assert not isinstance(ReferenceIntersection().road, FastRegulatedRoad)
+    assert isinstance(ReferenceIntersection().road, RegulatedRoad)
     for seed in (0, 1, 2):
         fast, reference = (
             trace(IntersectionScenario, seed, 25),

@@ -1,4 +1,4 @@
-"""``python -m rawmpc_lit.bench env [--json]``: a table; with ``--json``, also one JSON line."""
+"""``python -m rawmpc_lit.bench {env,expert} [--json]``: a table; ``--json`` adds one JSON line."""
 
 from __future__ import annotations
 
@@ -9,8 +9,9 @@ import sys
 from tabulate import tabulate
 
 from rawmpc_lit.bench import env as env_bench
+from rawmpc_lit.bench import expert as expert_bench
 
-BENCHMARKS = {"env": env_bench}
+BENCHMARKS = {"env": env_bench, "expert": expert_bench}
 
 
 def main(argv: list[str] | None = None) -> int:

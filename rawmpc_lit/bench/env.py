@@ -14,9 +14,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from highway_env.envs.common.observation import OccupancyGridObservation
+from highway_env.road.regulation import RegulatedRoad
 
 from rawmpc_lit.env import make_env
 from rawmpc_lit.env.collector import ParallelCollector, constant_policy, default_workers
+from rawmpc_lit.env.scenarios import IntersectionScenario
 
 UNITS = {
     "raster_ms": "ms / frame (median)",
@@ -31,7 +33,40 @@ UNITS = {
     "vector_steps_per_s": "steps / s",
     "vector_over_wrapped": "x (target >= 1.6)",
     "workers": "processes",
+    "envs_per_worker": "envs stepped in turn by each worker",
+    "intersection_steps_per_s": "steps / s (memoised right-of-way check)",
+    "intersection_reference_steps_per_s": "steps / s (highway-env's RegulatedRoad)",
+    "regulation_speedup": "x",
+    "reference_conflict_share": "share of the reference step in enforce_road_rules",
 }
+
+
+class TimedRegulatedRoad(RegulatedRoad):
+    """highway-env's own ``RegulatedRoad``, adding up the time its right-of-way passes take."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.seconds = 0.0
+
+    def enforce_road_rules(self) -> None:
+        start = time.perf_counter()
+        super().enforce_road_rules()
+        self.seconds += time.perf_counter() - start
+
+
+class ReferenceIntersection(IntersectionScenario):
+    """The intersection scenario on highway-env's ``RegulatedRoad`` (the speed reference)."""
+
+    conflict_seconds = 0.0
+    """Time spent in the right-of-way check over this env's life [s]."""
+
+    def _make_road(self) -> None:
+        if isinstance(getattr(self, "road", None), TimedRegulatedRoad):
+            self.conflict_seconds += self.road.seconds
+        super()._make_road()
+        fast = self.road
+        self.road = TimedRegulatedRoad(network=fast.network, np_random=fast.np_random)
+
 
 CRUISE = np.array([0.0, 0.0, 0.0], dtype=np.float32)  # no steering, no throttle, no brake
 
@@ -113,30 +148,56 @@ def steps_per_s(env: gym.Env, action: np.ndarray, steps: int, seed: int) -> floa
     return steps / (time.perf_counter() - start)
 
 
+def vector_steps_per_s(collector: ParallelCollector, steps: int) -> float:
+    """Environment steps per second of the collector over about ``steps`` environment steps."""
+    vector_steps = max(steps // collector.num_envs, 3)
+    start = time.perf_counter()
+    collector.collect(constant_policy(CRUISE), vector_steps)
+    return vector_steps * collector.num_envs / (time.perf_counter() - start)
+
+
+def regulation(steps: int, rounds: int) -> dict[str, float]:
+    """Intersection steps/s with the memoised right-of-way check and with highway-env's own."""
+    fast_rates, ref_rates, shares = [], [], []
+    for r in range(rounds):
+        fast_rates.append(steps_per_s(IntersectionScenario(), CRUISE, steps, seed=r))
+        reference = ReferenceIntersection()
+        start = time.perf_counter()
+        ref_rates.append(steps_per_s(reference, CRUISE, steps, seed=r))
+        total = time.perf_counter() - start
+        shares.append((reference.conflict_seconds + reference.road.seconds) / total)
+    fast, ref = statistics.median(fast_rates), statistics.median(ref_rates)
+    return {
+        "intersection_steps_per_s": fast,
+        "intersection_reference_steps_per_s": ref,
+        "regulation_speedup": statistics.median(
+            f / r for f, r in zip(fast_rates, ref_rates, strict=True)
+        ),
+        "reference_conflict_share": statistics.median(shares),
+    }
+
+
 def run(quick: bool = False) -> dict[str, Any]:
     states, repeats = (10, 3) if quick else (60, 5)
-    steps, rounds = (40, 1) if quick else (300, 3)
+    steps, rounds = (40, 1) if quick else (150, 9)
     raster_ms, grid_ms = raster_vs_grid("rawmpc/highway-v0", states, repeats)
     raster_rb, grid_rb = raster_vs_grid("rawmpc/roundabout-v0", states, repeats)
 
     raw, wrapped = _raw_env("rawmpc/highway-v0"), make_env("rawmpc/highway-v0")
     raw_action = np.zeros(2, dtype=np.float32)  # ContinuousAction: zero acceleration and steering
-    raw_rates, wrapped_rates = [], []
-    for r in range(rounds):
+    collector = ParallelCollector("rawmpc/highway-v0", num_workers=default_workers(), seed=0)
+    collector.collect(constant_policy(CRUISE), 3)  # warm up the workers
+    raw_rates, wrapped_rates, vector_rates = [], [], []
+    for r in range(rounds):  # interleaved, so that machine noise hits all three alike
         raw_rates.append(steps_per_s(raw, raw_action, steps, seed=r))
         wrapped_rates.append(steps_per_s(wrapped, CRUISE, steps, seed=r))
+        vector_rates.append(vector_steps_per_s(collector, steps))
     raw.close()
     wrapped.close()
-
-    workers = default_workers()
-    with ParallelCollector("rawmpc/highway-v0", num_workers=workers, seed=0) as collector:
-        collector.collect(constant_policy(CRUISE), 5)  # warm up the workers
-        vector_steps = max(steps // workers, 5)
-        start = time.perf_counter()
-        collector.collect(constant_policy(CRUISE), vector_steps)
-        vector_rate = vector_steps * workers / (time.perf_counter() - start)
+    collector.close()
     wrapped_rate = statistics.median(wrapped_rates)
     raw_rate = statistics.median(raw_rates)
+    vector_rate = statistics.median(vector_rates)
     return {
         "raster_ms": raster_ms,
         "occupancy_grid_ms": grid_ms,
@@ -150,7 +211,11 @@ def run(quick: bool = False) -> dict[str, Any]:
             w / r for w, r in zip(wrapped_rates, raw_rates, strict=True)
         ),
         "vector_steps_per_s": vector_rate,
-        "vector_over_wrapped": vector_rate / wrapped_rate,
-        "workers": workers,
+        "vector_over_wrapped": statistics.median(
+            v / w for v, w in zip(vector_rates, wrapped_rates, strict=True)
+        ),
+        "workers": collector.num_workers,
+        "envs_per_worker": collector.envs_per_worker,
         "cpu_count": os.cpu_count(),
+        **regulation(steps // 3, rounds),
     }

@@ -126,6 +126,7 @@ class DrivingScenario(AbstractEnv):
             self.config["offroad_margin"],
         )
         self.yaw_rate = 0.0
+        self.progress_delta = 0.0
         self.events = StepEvents()
         self.event_counts = dict.fromkeys(EVENT_TYPES, 0)
         self.offroad_time = self.stuck_time = 0.0
@@ -179,7 +180,7 @@ class DrivingScenario(AbstractEnv):
         """Reward terms. They replace the task's own, which fail on continuous actions (merge and
         roundabout test ``action in [0, 2]``)."""
         weights = self.config["event_weights"]
-        terms = {"progress": float(getattr(self, "progress_delta", 0.0))}
+        terms = {"progress": float(self.progress_delta)}
         for name, fired in self.events.as_dict().items():
             terms[name] = -weights[name] * float(fired)
         return terms
@@ -194,6 +195,8 @@ class DrivingScenario(AbstractEnv):
         return self.termination is None and self.time >= self.config["time_limit"]
 
     def _info(self, obs: Any, action: Any | None = None) -> dict:
+        """Per-step info. Kept lean: vector envs carry it through a pipe every step. The goal in
+        the route frame is constant over an episode, so only ``reset`` reports it."""
         tracker = self.route_tracker
         info = {
             "speed": float(self.vehicle.speed),
@@ -203,15 +206,18 @@ class DrivingScenario(AbstractEnv):
             "route_progress": float(tracker.progress),
             "route_length": float(tracker.length),
             "route_completion": float(tracker.completion),
-            "goal": to_frame(*self.start_pose, tracker.goal).astype(np.float32),
             "is_success": bool(tracker.complete and not any(self.event_counts.values())),
             "termination": self.termination,
             "time": float(self.time),
-            "rewards": self._rewards(action),
         }
         if self.config["expert_in_info"]:
             info["expert_action"] = self.expert_action()
         return info
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, info = super().reset(seed=seed, options=options)
+        info["goal"] = to_frame(*self.start_pose, self.route_tracker.goal).astype(np.float32)
+        return obs, info
 
     def expert_action(self) -> np.ndarray:
         """The (steer, throttle, brake) highway-env's IDM/MOBIL driver would apply now."""
