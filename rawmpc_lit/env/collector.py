@@ -60,7 +60,8 @@ class EnvGroup(gym.Env):
     """
 
     def __init__(self, env_fns: list[Callable[[], gym.Env]]) -> None:
-        self.members = SyncVectorEnv(env_fns, autoreset_mode=AutoresetMode.SAME_STEP)
+        # No copy: the worker writes the batch into shared memory straight away.
+        self.members = SyncVectorEnv(env_fns, copy=False, autoreset_mode=AutoresetMode.SAME_STEP)
         self.observation_space = self.members.observation_space
         self.action_space = self.members.action_space
 
@@ -140,7 +141,8 @@ class ParallelCollector:
         self.num_envs = self.num_workers * envs_per_worker
         member = partial(make_env, env_id, dict(config or {}))
         group = partial(EnvGroup, [member] * envs_per_worker)
-        self.envs = AsyncVectorEnv([group] * self.num_workers, shared_memory=True)
+        # ``copy=False``: observations are views of shared memory; ``collect`` copies what it keeps.
+        self.envs = AsyncVectorEnv([group] * self.num_workers, shared_memory=True, copy=False)
         obs, info = self.envs.reset(
             seed=[seed + w * envs_per_worker for w in range(self.num_workers)]
         )
