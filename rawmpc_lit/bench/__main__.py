@@ -1,4 +1,4 @@
-"""``python -m rawmpc_lit.bench {env,expert} [--json]``: a table; ``--json`` adds one JSON line."""
+"""``python -m rawmpc_lit.bench {env,expert,plan} [--json]``: a table, and a JSON line."""
 
 from __future__ import annotations
 
@@ -10,8 +10,9 @@ from tabulate import tabulate
 
 from rawmpc_lit.bench import env as env_bench
 from rawmpc_lit.bench import expert as expert_bench
+from rawmpc_lit.bench import plan as plan_bench
 
-BENCHMARKS = {"env": env_bench, "expert": expert_bench}
+BENCHMARKS = {"env": env_bench, "expert": expert_bench, "plan": plan_bench}
 
 
 def main(argv: list[str] | None = None) -> int:

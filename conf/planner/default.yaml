@@ -1,0 +1,9 @@
+# Predictive control (Eq. 1, 6).
+horizon: 10             # H
+num_candidates: 10      # N
+action_selection: true  # false: execute the proposal directly (Table 4, last row)
+event_weights:          # lambda_j (paper: off-road 10, rule 15, collisions 30)
+  collision_vehicle: 30.0
+  collision_static: 30.0
+  off_road: 10.0
+  rule_violation: 15.0

@@ -1,0 +1,9 @@
+# @package _global_
+# The main command's default: an ablation finishes on a 2-core CPU.
+model:
+  patch_size: 16      # 16 visual tokens
+  d_model: 64
+  layers: 4
+  heads: 4
+  ff_mult: 2
+  seg_key_dim: 16

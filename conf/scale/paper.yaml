@@ -1,0 +1,9 @@
+# @package _global_
+# The paper's world model (4 layers, 8 heads), for a GPU.
+model:
+  patch_size: 4       # 256 visual tokens
+  d_model: 256
+  layers: 4
+  heads: 8
+  ff_mult: 4
+  seg_key_dim: 16

@@ -1,0 +1,6 @@
+# Lightning Trainer on the CPU (the default).
+accelerator: cpu
+devices: 1
+precision: 32-true
+max_steps: 1000
+log_every_n_steps: 10

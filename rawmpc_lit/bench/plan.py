@@ -1,0 +1,117 @@
+"""Planning benchmark: one predictive-control decision with the world model and with the oracle.
+
+``decision_ms``: median wall time of a decision (N candidates, horizon H) with the ``laptop``
+world model on the CPU; ``oracle_decision_ms``: the same decision by simulator copies, same state;
+``model_gflops``: analytic FLOPs of a decision over its time; ``matmul_gflops``: a large fp32
+matrix product on the same threads; ``efficiency`` = their ratio, at ``paper`` size.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from rawmpc_lit.env import make_env
+from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
+from rawmpc_lit.models import WorldModel, WorldModelConfig
+from rawmpc_lit.models.flops import decision_flops
+from rawmpc_lit.paths import CONFIG_DIR
+from rawmpc_lit.planning import History, LearnedPredictor, OraclePredictor, PredictiveController
+
+UNITS = {
+    "decision_ms": "ms (median, target <= 30)",
+    "oracle_decision_ms": "ms (median)",
+    "speedup": "x (target >= 50)",
+    "laptop_gflops": "GFLOP/s achieved (laptop)",
+    "model_gflops": "GFLOP/s achieved (paper size)",
+    "paper_decision_ms": "ms (median)",
+    "matmul_gflops": "GFLOP/s (fp32 matmul)",
+    "efficiency": "model / matmul (target >= 0.4)",
+}
+
+CANDIDATES, HORIZON = 10, 10
+
+
+def preset(scale: str) -> WorldModelConfig:
+    sizes = OmegaConf.to_container(OmegaConf.load(CONFIG_DIR / "scale" / f"{scale}.yaml").model)
+    return WorldModelConfig(**sizes)
+
+
+def observed_history(env, steps: int) -> tuple[History, Any]:
+    """Drive the expert ``steps`` steps; the last ``steps`` observations form the history."""
+    obs, info = env.reset(seed=0)
+    bev, ego, actions = [obs["bev"]], [obs["ego"]], []
+    for _ in range(steps - 1):
+        action = info["expert_action"]
+        obs, _, _, _, info = env.step(action)
+        bev.append(obs["bev"])
+        ego.append(obs["ego"])
+        actions.append(action)
+
+    def as_batch(xs: list[np.ndarray]) -> torch.Tensor:
+        return torch.from_numpy(np.stack(xs)).float()[None]
+
+    return History(as_batch(bev), as_batch(ego), as_batch(actions)), env
+
+
+def candidates(n: int, horizon: int, seed: int = 0) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    steer = (torch.rand(1, n, horizon, 1, generator=g) - 0.5) * 0.2
+    return torch.cat([steer, torch.rand(1, n, horizon, 2, generator=g)], dim=-1)
+
+
+def time_decisions(controller: PredictiveController, context, plans: torch.Tensor, repeats: int):
+    controller.plan(context, plans)  # warm-up
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        controller.plan(context, plans)
+        samples.append(time.perf_counter() - start)
+    return statistics.median(samples)
+
+
+def matmul_gflops(size: int = 1024, repeats: int = 20) -> float:
+    a, b = torch.randn(size, size), torch.randn(size, size)
+    a @ b
+    start = time.perf_counter()
+    for _ in range(repeats):
+        a @ b
+    return 2 * size**3 * repeats / (time.perf_counter() - start) / 1e9
+
+
+def run(quick: bool = False) -> dict[str, Any]:
+    torch.manual_seed(0)
+    repeats, oracle_repeats, paper_repeats = (3, 1, 1) if quick else (50, 3, 3)
+    env = make_env("rawmpc/highway-v0", {"expert_in_info": True})
+    laptop = preset("laptop")
+    history, env = observed_history(env, laptop.history)
+    plans = candidates(CANDIDATES, HORIZON)
+    learned = PredictiveController(LearnedPredictor(WorldModel(laptop)), DEFAULT_EVENT_WEIGHTS)
+    oracle = PredictiveController(OraclePredictor(), DEFAULT_EVENT_WEIGHTS)
+    decision = time_decisions(learned, history, plans, repeats)
+    oracle_decision = time_decisions(oracle, env, plans, oracle_repeats)
+
+    paper = preset("paper")
+    paper_history, _ = observed_history(
+        make_env("rawmpc/highway-v0", {"expert_in_info": True}), paper.history
+    )
+    paper_ctl = PredictiveController(LearnedPredictor(WorldModel(paper)), DEFAULT_EVENT_WEIGHTS)
+    paper_decision = time_decisions(paper_ctl, paper_history, plans, paper_repeats)
+    paper_gflops = decision_flops(paper, CANDIDATES, HORIZON) / paper_decision / 1e9
+    reference = matmul_gflops()
+    return {
+        "decision_ms": 1e3 * decision,
+        "oracle_decision_ms": 1e3 * oracle_decision,
+        "speedup": oracle_decision / decision,
+        "laptop_gflops": decision_flops(laptop, CANDIDATES, HORIZON) / decision / 1e9,
+        "paper_decision_ms": 1e3 * paper_decision,
+        "model_gflops": paper_gflops,
+        "matmul_gflops": reference,
+        "efficiency": paper_gflops / reference,
+        "threads": torch.get_num_threads(),
+    }

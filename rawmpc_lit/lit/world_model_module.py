@@ -1,0 +1,107 @@
+"""``WorldModelModule``: trains the world model on windows of interaction (paper Eq. 7-10)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import lightning as L
+import torch
+from torchmetrics.classification import (
+    MulticlassJaccardIndex,
+    MultilabelAUROC,
+    MultilabelPrecision,
+    MultilabelRecall,
+)
+
+from rawmpc_lit.env.events import EVENT_TYPES
+from rawmpc_lit.models import WorldModel, WorldModelConfig, world_model_losses
+from rawmpc_lit.models.decoders import EGO_TARGET_SCALES
+from rawmpc_lit.models.world_model import ego_frame_targets
+
+
+class WorldModelModule(L.LightningModule):
+    """Batches are windows: ``history`` observed steps then ``H`` future steps with the executed
+    actions (see ``world_model_losses``). Logs every loss term, segmentation mIoU, event recall /
+    precision / AUROC and the ego position error [m]. Adam, learning rate decayed cosine-wise from
+    ``lr`` to ``lr_min`` over ``max_steps``."""
+
+    def __init__(
+        self,
+        model: Mapping[str, Any] | WorldModelConfig,
+        lr: float = 1e-4,
+        lr_min: float = 1e-5,
+        max_steps: int = 10_000,
+    ) -> None:
+        super().__init__()
+        cfg = model if isinstance(model, WorldModelConfig) else WorldModelConfig(**model)
+        self.save_hyperparameters(
+            {"model": vars(cfg), "lr": lr, "lr_min": lr_min, "max_steps": max_steps}
+        )
+        self.model = WorldModel(cfg)
+        n_events = len(EVENT_TYPES)
+        self.metrics = torch.nn.ModuleDict(
+            {
+                "miou": MulticlassJaccardIndex(num_classes=cfg.num_classes),
+                "event_recall": MultilabelRecall(num_labels=n_events, average="macro"),
+                "event_precision": MultilabelPrecision(num_labels=n_events, average="macro"),
+                "event_auroc": MultilabelAUROC(num_labels=n_events, average="macro"),
+            }
+        )
+
+    def _step(self, batch: dict[str, torch.Tensor], stage: str) -> torch.Tensor:
+        losses, decoded = world_model_losses(self.model, batch)
+        size = batch["bev"].shape[0]
+        for name, value in losses.items():
+            self.log(f"{stage}/loss_{name}", value, batch_size=size, prog_bar=name == "total")
+        h = self.model.cfg.history
+        with torch.no_grad():
+            scales = decoded.ego.new_tensor(EGO_TARGET_SCALES)
+            truth = ego_frame_targets(batch["ego"][:, h - 1], batch["ego"][:, h:]) * scales
+            error = torch.linalg.vector_norm((decoded.ego * scales - truth)[..., 1:3], dim=-1)
+            self.log(f"{stage}/ego_position_error_m", error.mean(), batch_size=size)
+            if stage != "train":
+                self._update_metrics(batch, decoded, h)
+        return losses["total"]
+
+    def _update_metrics(self, batch, decoded, h: int) -> None:
+        events = batch["events"][:, h:].reshape(-1, len(EVENT_TYPES)).long()
+        probs = torch.sigmoid(decoded.event_logits).reshape(-1, len(EVENT_TYPES))
+        for name in ("event_recall", "event_precision", "event_auroc"):
+            self.metrics[name].update(probs, events)
+        if decoded.seg_logits is not None:
+            pred = decoded.seg_logits.flatten(0, 1).argmax(1)
+            self.metrics["miou"].update(pred, batch["seg"][:, h:].flatten(0, 1).long())
+
+    def _log_metrics(self, stage: str) -> None:
+        for name, metric in self.metrics.items():
+            if metric.update_count:
+                self.log(f"{stage}/{name}", metric.compute())
+                metric.reset()
+
+    def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
+        return self._step(batch, "train")
+
+    def on_train_batch_end(self, outputs: Any, batch: Any, batch_idx: int) -> None:
+        self.model.update_target()
+
+    def validation_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
+        self._step(batch, "val")
+
+    def on_validation_epoch_end(self) -> None:
+        self._log_metrics("val")
+
+    def test_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
+        self._step(batch, "test")
+
+    def on_test_epoch_end(self) -> None:
+        self._log_metrics("test")
+
+    def configure_optimizers(self):
+        optimizer = torch.optim.Adam(
+            (p for p in self.model.parameters() if p.requires_grad), lr=self.hparams.lr
+        )
+        schedule = torch.optim.lr_scheduler.CosineAnnealingLR(
+            optimizer, T_max=self.hparams.max_steps, eta_min=self.hparams.lr_min
+        )
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": schedule, "interval": "step"}}

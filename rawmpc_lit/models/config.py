@@ -1,0 +1,68 @@
+"""Sizes and switches of the world model (set by the ``scale`` and ``model`` config groups)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rawmpc_lit.env.events import EVENT_TYPES
+from rawmpc_lit.env.raster import BEV_CHANNELS, SEG_CLASSES
+
+
+@dataclass(frozen=True)
+class WorldModelConfig:
+    raster_size: int = 64
+    bev_channels: int = len(BEV_CHANNELS)
+    patch_size: int = 16
+    """BEV patch side in cells: ``(raster_size / patch_size)²`` visual tokens per frame."""
+    d_model: int = 128
+    layers: int = 4
+    heads: int = 8
+    ff_mult: int = 2
+    ego_tokens: int = 4
+    action_tokens: int = 3
+    history: int = 5
+    """Observed steps the world model conditions on."""
+    max_horizon: int = 16
+    seg_key_dim: int = 16
+    """Width of the per-cell keys the segmentation masks are read from."""
+    semantic_guidance: bool = True
+    """Eq. 4: fuse the segmentation attention logits into the event decoder."""
+    seg_decoder: bool = True
+    """The segmentation branch and its supervision (Table 4, 'w/o segmentation decoder')."""
+    ema_decay: float = 0.99
+    """Decay of the target encoder that produces L_world's targets."""
+
+    def __post_init__(self) -> None:
+        if self.raster_size % self.patch_size:
+            raise ValueError(
+                f"patch_size {self.patch_size} must divide raster_size {self.raster_size}"
+            )
+        if self.d_model % self.heads:
+            raise ValueError(f"heads {self.heads} must divide d_model {self.d_model}")
+        if self.history < 1 or self.max_horizon < 1:
+            raise ValueError("history and max_horizon must be >= 1")
+
+    @property
+    def grid(self) -> int:
+        return self.raster_size // self.patch_size
+
+    @property
+    def visual_tokens(self) -> int:
+        return self.grid**2
+
+    @property
+    def state_tokens(self) -> int:
+        return self.visual_tokens + self.ego_tokens
+
+    @property
+    def block_tokens(self) -> int:
+        """Tokens of one time step: the state and the action taken in it."""
+        return self.state_tokens + self.action_tokens
+
+    @property
+    def num_classes(self) -> int:
+        return len(SEG_CLASSES)
+
+    @property
+    def num_events(self) -> int:
+        return len(EVENT_TYPES)

@@ -1,0 +1,63 @@
+"""Predictive control (paper Eq. 1): roll every candidate out, pick the one of least cost."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Protocol
+
+import torch
+
+from rawmpc_lit.models.world_model import Prediction
+from rawmpc_lit.planning.cost import CostBreakdown, risk_aware_cost
+
+
+class Predictor(Protocol):
+    """Anything that rolls candidates out: the learned world model or the simulator oracle."""
+
+    def predict_candidates(self, context: object, candidates: torch.Tensor) -> Prediction: ...
+
+    def goal(self, context: object) -> torch.Tensor: ...
+
+
+@dataclass
+class Plan:
+    """The decision and its explanation, for ``B`` states and ``N`` candidates each."""
+
+    index: torch.Tensor
+    """``(B,)`` the chosen candidate ``n*``."""
+    actions: torch.Tensor
+    """``(B, H, 3)`` the chosen sequence ``A*``."""
+    candidates: torch.Tensor
+    cost: CostBreakdown
+    prediction: Prediction
+
+
+class PredictiveController:
+    """``n* = argmin_n C(s^n_{t+1:t+H})`` over the candidates (Eq. 1).
+
+    With ``action_selection=False`` (Table 4, 'w/o action selection') the first candidate is
+    executed as proposed; the rollout is still computed so that its cost can be reported.
+    """
+
+    def __init__(
+        self, predictor: Predictor, weights: Mapping[str, float], action_selection: bool = True
+    ) -> None:
+        self.predictor = predictor
+        self.weights = dict(weights)
+        self.action_selection = action_selection
+
+    def plan(self, context: object, candidates: torch.Tensor) -> Plan:
+        """``candidates`` ``(B, N, H, 3)``."""
+        if candidates.ndim != 4 or candidates.shape[-1] != 3:
+            raise ValueError(f"candidates must be (B, N, H, 3), got {tuple(candidates.shape)}")
+        prediction = self.predictor.predict_candidates(context, candidates)
+        cost = risk_aware_cost(
+            self.predictor.goal(context), prediction.displacement, prediction.events, self.weights
+        )
+        if self.action_selection:
+            index = torch.argmin(cost.total, dim=1)
+        else:
+            index = torch.zeros(candidates.shape[0], dtype=torch.long, device=candidates.device)
+        actions = candidates[torch.arange(candidates.shape[0]), index]
+        return Plan(index, actions, candidates, cost, prediction)

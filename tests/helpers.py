@@ -1,0 +1,51 @@
+"""Shared helpers of the tests (real episodes and presets)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from highway_env.vehicle.behavior import IDMVehicle
+from omegaconf import OmegaConf
+
+from rawmpc_lit.env import make_env
+from rawmpc_lit.lit.windows import drive_episode, episode_windows
+from rawmpc_lit.models import WorldModelConfig
+from rawmpc_lit.paths import CONFIG_DIR
+
+SCALES = ("smoke", "laptop", "paper")
+
+
+def preset(scale: str, **overrides) -> WorldModelConfig:
+    sizes = OmegaConf.to_container(OmegaConf.load(CONFIG_DIR / "scale" / f"{scale}.yaml").model)
+    return WorldModelConfig(**{**sizes, **overrides})
+
+
+def crash_env(gap: float = 25.0, lead_speed: float = 10.0):
+    """Highway, no traffic but one slow car ``gap`` metres ahead in the ego's lane."""
+    env = make_env("rawmpc/highway-v0", {"vehicles_count": 0, "expert_in_info": True})
+    env.reset(seed=0)
+    u = env.unwrapped
+    lane = u.vehicle.lane
+    lon, _ = lane.local_coordinates(u.vehicle.position)
+    lead = IDMVehicle(u.road, lane.position(lon + gap, 0.0), lane.heading_at(lon), speed=lead_speed)
+    lead.target_speed = lead_speed
+    u.road.vehicles.append(lead)
+    return env
+
+
+def crash_windows(history: int = 5, horizon: int = 3) -> dict[str, torch.Tensor]:
+    """Windows of a real episode that ends in a rear-end collision (events are not all zero)."""
+    env = make_env("rawmpc/highway-v0", {"vehicles_count": 6, "expert_in_info": True})
+    rng = np.random.default_rng(0)
+
+    def policy(obs, info):
+        if info["time"] < 2.0:
+            return info["expert_action"] + np.array([rng.normal(0, 0.05), 0.0, 0.0], np.float32)
+        return np.array([0.0, 1.0, 0.0], np.float32)  # full throttle into the traffic ahead
+
+    for seed in range(20):
+        episode = drive_episode(env, policy, 30, seed)
+        if episode["events"][:, 0].any() and len(episode["bev"]) >= history + horizon:
+            windows = episode_windows(episode, history, horizon)
+            return {k: (v if k == "seg" else v.float()) for k, v in windows.items()}
+    raise RuntimeError("no seed crashed; the helper's policy no longer provokes a collision")

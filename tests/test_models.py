@@ -1,0 +1,149 @@
+"""World model: shapes at every scale, gradients, guidance switch, batched = single, overfitting."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from helpers import SCALES, crash_windows, preset
+
+from rawmpc_lit.env import EVENT_TYPES, SEG_CLASSES
+from rawmpc_lit.models import WorldModel, world_model_losses
+from rawmpc_lit.models.transformer import block_causal_mask
+
+
+def random_batch(cfg, batch: int = 1, horizon: int = 2) -> dict[str, torch.Tensor]:
+    steps = cfg.history + horizon
+    g = torch.Generator().manual_seed(0)
+    return {
+        "bev": torch.rand(batch, steps, cfg.bev_channels, 64, 64, generator=g),
+        "seg": torch.randint(0, len(SEG_CLASSES), (batch, steps, 64, 64), generator=g),
+        "ego": torch.randn(batch, steps, 7, generator=g),
+        "events": torch.randint(0, 2, (batch, steps, len(EVENT_TYPES)), generator=g).float(),
+        "actions": torch.rand(batch, steps - 1, 3, generator=g),
+    }
+
+
+@pytest.mark.parametrize("scale", SCALES)
+def test_shapes_for_every_scale(scale: str) -> None:
+    cfg = preset(scale)
+    model = WorldModel(cfg)
+    batch = random_batch(cfg)
+    cache, state = model.encode_history(
+        batch["bev"][:, :5], batch["ego"][:, :5], batch["actions"][:, :4]
+    )
+    assert state.shape == (1, cfg.state_tokens, cfg.d_model)
+    assert cache.length == (cfg.history - 1) * cfg.block_tokens
+    states = model.rollout(cache, state, torch.rand(1, 3, 2, 3))
+    assert states.shape == (1, 3, 2, cfg.state_tokens, cfg.d_model)
+    decoded = model.decode(states)
+    assert decoded.event_logits.shape == (1, 3, 2, len(EVENT_TYPES))
+    assert decoded.ego.shape == (1, 3, 2, 4)
+    assert decoded.z_c.shape == (1, 3, 2, len(SEG_CLASSES), cfg.visual_tokens)
+    assert decoded.seg_logits.shape == (1, 3, 2, len(SEG_CLASSES), 64, 64)
+    losses, _ = world_model_losses(model, batch)
+    assert torch.isfinite(losses["total"])
+    assert {"world", "ego", "event", "seg_ce", "seg_focal", "seg_dice"} <= set(losses)
+
+
+@pytest.mark.parametrize("seg_decoder", [True, False])
+def test_every_parameter_receives_gradient(seg_decoder: bool) -> None:
+    cfg = preset("smoke", seg_decoder=seg_decoder)
+    model = WorldModel(cfg)
+    losses, _ = world_model_losses(model, random_batch(cfg, batch=2, horizon=3))
+    losses["total"].backward()
+    trainable = {n: p for n, p in model.named_parameters() if p.requires_grad}
+    starved = [n for n, p in trainable.items() if p.grad is None or not p.grad.abs().sum() > 0]
+    assert not starved
+    assert all(not p.requires_grad for p in model.target_encoder.parameters())
+    assert (model.seg_decoder is None) == (not seg_decoder)
+    assert ("seg" in losses) == seg_decoder
+
+
+def test_switching_off_semantic_guidance_changes_only_the_event_decoders_input() -> None:
+    torch.manual_seed(0)
+    on = WorldModel(preset("smoke", semantic_guidance=True))
+    off = WorldModel(preset("smoke", semantic_guidance=False))
+    off.load_state_dict(on.state_dict())  # same parameters: the switch adds or removes none
+    states = torch.randn(3, on.cfg.state_tokens, on.cfg.d_model)
+    a, b = on.decode(states, explain=True), off.decode(states, explain=True)
+    torch.testing.assert_close(a.z_c, b.z_c)
+    torch.testing.assert_close(a.seg_logits, b.seg_logits)
+    torch.testing.assert_close(a.ego, b.ego)
+    alpha = len(EVENT_TYPES)
+    torch.testing.assert_close(a.fusion_input[:, :alpha], b.fusion_input[:, :alpha])  # Z_e
+    assert not b.fusion_input[:, alpha:].any()  # no guidance: the Z_c maps are zeros
+    visual = on.cfg.visual_tokens
+    torch.testing.assert_close(a.fusion_input[:, alpha:, :visual], a.z_c)  # pad(Z_c)
+    assert not a.fusion_input[:, alpha:, visual:].any()  # zero-padded over the ego tokens
+    assert not torch.allclose(a.event_logits, b.event_logits)
+
+
+def test_batched_rollout_equals_single_rollouts() -> None:
+    torch.manual_seed(0)
+    cfg = preset("smoke")
+    model = WorldModel(cfg).eval()
+    batch = random_batch(cfg, horizon=0)
+    plans = torch.rand(1, 4, 6, 3)
+    with torch.no_grad():
+        together = model.predict(batch["bev"], batch["ego"], batch["actions"], plans)
+        for n in range(4):
+            alone = model.predict(batch["bev"], batch["ego"], batch["actions"], plans[:, n : n + 1])
+            torch.testing.assert_close(
+                together.events[:, n : n + 1], alone.events, atol=1e-5, rtol=1e-5
+            )
+            torch.testing.assert_close(
+                together.displacement[:, n : n + 1], alone.displacement, atol=1e-4, rtol=1e-4
+            )
+
+
+def test_rollout_does_not_depend_on_later_actions() -> None:
+    torch.manual_seed(0)
+    model = WorldModel(preset("smoke")).eval()
+    batch = random_batch(model.cfg, horizon=0)
+    plans = torch.rand(1, 1, 5, 3)
+    changed = plans.clone()
+    changed[:, :, 3:] = 1 - changed[:, :, 3:]
+    with torch.no_grad():
+        a = model.predict(batch["bev"], batch["ego"], batch["actions"], plans)
+        b = model.predict(batch["bev"], batch["ego"], batch["actions"], changed)
+    torch.testing.assert_close(a.events[:, :, :3], b.events[:, :, :3])  # causal in time
+    assert not torch.allclose(a.events[:, :, 3:], b.events[:, :, 3:])
+
+
+def test_block_causal_mask_with_context_window() -> None:
+    mask = block_causal_mask(tokens=6, block=2, past=4, context=2, device=torch.device("cpu"))
+    # Blocks: cached 0, 1; new 2, 3, 4. Each new block sees itself and the one before.
+    expected_blocks = {2: {1, 2}, 3: {2, 3}, 4: {3, 4}}
+    for q in range(6):
+        seen = {k // 2 for k in range(10) if mask[q, k]}
+        assert seen == expected_blocks[q // 2 + 2]
+
+
+def test_horizon_beyond_the_model_is_rejected() -> None:
+    model = WorldModel(preset("smoke", max_horizon=3))
+    with pytest.raises(ValueError, match="max_horizon"):
+        model.rollout(
+            None, torch.zeros(1, model.cfg.state_tokens, model.cfg.d_model), torch.rand(1, 1, 4, 3)
+        )
+
+
+def test_tiny_model_overfits_a_tiny_batch() -> None:
+    torch.manual_seed(0)
+    windows = crash_windows()
+    batch = {k: v[-4:] for k, v in windows.items()}  # the last window holds the collision
+    assert batch["events"][:, -1, EVENT_TYPES.index("collision_vehicle")].any()
+    model = WorldModel(preset("smoke"))
+    optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=3e-3)
+    first = None
+    for _ in range(300):
+        losses, _ = world_model_losses(model, batch)
+        if first is None:
+            first = {k: float(v.detach()) for k, v in losses.items()}
+        optimizer.zero_grad()
+        losses["total"].backward()
+        optimizer.step()
+        model.update_target()
+    with torch.no_grad():
+        final, _ = world_model_losses(model, batch)
+    for name in ("world", "ego", "event", "seg"):
+        assert float(final[name]) <= 0.1 * first[name], (name, first[name], float(final[name]))
