@@ -147,3 +147,18 @@ def test_tiny_model_overfits_a_tiny_batch() -> None:
         final, _ = world_model_losses(model, batch)
     for name in ("world", "ego", "event", "seg"):
         assert float(final[name]) <= 0.1 * first[name], (name, first[name], float(final[name]))
+
+
+@pytest.mark.parametrize("scale", SCALES)
+def test_model_and_scale_configs_compose_into_a_world_model_config(scale: str) -> None:
+    from omegaconf import OmegaConf
+
+    from rawmpc_lit.models import WorldModelConfig
+    from rawmpc_lit.paths import CONFIG_DIR
+
+    merged = OmegaConf.merge(
+        OmegaConf.load(CONFIG_DIR / "model" / "default.yaml"),
+        OmegaConf.load(CONFIG_DIR / "scale" / f"{scale}.yaml").model,
+    )
+    cfg = WorldModelConfig(**OmegaConf.to_container(merged))
+    assert cfg.history == 5 and cfg.semantic_guidance and cfg.seg_decoder

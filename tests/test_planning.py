@@ -146,3 +146,32 @@ def test_learned_predictor_plans_from_a_history() -> None:
     assert plan.index.item() == int(torch.argmin(plan.cost.total[0]))
     with pytest.raises(ValueError, match=r"\(B, N, H, 3\)"):
         controller.plan(history, torch.rand(10, 10, 3))
+
+
+def test_planner_config_sets_the_switches_and_checks_candidate_shapes() -> None:
+    from hydra import compose, initialize_config_dir
+
+    from rawmpc_lit.paths import CONFIG_DIR
+
+    with initialize_config_dir(config_dir=str(CONFIG_DIR / "planner"), version_base="1.3"):
+        cfg = compose(config_name="default", overrides=["horizon=5", "num_candidates=3"])
+    n, h = 3, 5
+    predictor = FixedPredictor(torch.zeros(1, n, h, 2), torch.zeros(1, n, h, len(EVENT_TYPES)))
+    controller = PredictiveController.from_config(predictor, cfg)
+    assert (controller.horizon, controller.num_candidates, controller.action_selection) == (
+        5,
+        3,
+        True,
+    )
+    assert controller.plan(None, torch.rand(1, n, h, 3)).index.shape == (1,)
+    with pytest.raises(ValueError, match="N=3 candidates of H=5"):
+        controller.plan(None, torch.rand(1, 4, h, 3))
+
+
+def test_learned_predictor_can_decode_the_predicted_segmentation() -> None:
+    cfg = preset("smoke")
+    history = History(torch.rand(1, 5, 5, 64, 64), torch.randn(1, 5, 7), torch.rand(1, 4, 3))
+    prediction = LearnedPredictor(WorldModel(cfg), masks=True).predict_candidates(
+        history, torch.rand(1, 2, 3, 3)
+    )
+    assert prediction.seg_logits.shape == (1, 2, 3, 6, 64, 64)

@@ -41,16 +41,43 @@ class PredictiveController:
     """
 
     def __init__(
-        self, predictor: Predictor, weights: Mapping[str, float], action_selection: bool = True
+        self,
+        predictor: Predictor,
+        weights: Mapping[str, float],
+        action_selection: bool = True,
+        horizon: int | None = None,
+        num_candidates: int | None = None,
     ) -> None:
+        for name, value in (("horizon", horizon), ("num_candidates", num_candidates)):
+            if value is not None and value < 1:
+                raise ValueError(f"{name} must be >= 1, got {value}")
         self.predictor = predictor
         self.weights = dict(weights)
         self.action_selection = action_selection
+        self.horizon = horizon
+        self.num_candidates = num_candidates
+
+    @classmethod
+    def from_config(cls, predictor: Predictor, cfg: Mapping) -> PredictiveController:
+        """From a ``planner`` config node (``conf/planner/``)."""
+        return cls(
+            predictor,
+            cfg["event_weights"],
+            action_selection=cfg["action_selection"],
+            horizon=cfg["horizon"],
+            num_candidates=cfg["num_candidates"],
+        )
 
     def plan(self, context: object, candidates: torch.Tensor) -> Plan:
-        """``candidates`` ``(B, N, H, 3)``."""
+        """``candidates`` ``(B, N, H, 3)``; ``N`` and ``H`` must match the planner's, if set."""
         if candidates.ndim != 4 or candidates.shape[-1] != 3:
             raise ValueError(f"candidates must be (B, N, H, 3), got {tuple(candidates.shape)}")
+        n, horizon = candidates.shape[1:3]
+        if (self.num_candidates or n, self.horizon or horizon) != (n, horizon):
+            raise ValueError(
+                f"the planner takes N={self.num_candidates} candidates of H={self.horizon} steps, "
+                f"got N={n}, H={horizon}"
+            )
         prediction = self.predictor.predict_candidates(context, candidates)
         cost = risk_aware_cost(
             self.predictor.goal(context), prediction.displacement, prediction.events, self.weights

@@ -35,13 +35,19 @@ class History:
 
 
 class LearnedPredictor:
-    def __init__(self, model: WorldModel) -> None:
+    """The world model under ``inference_mode``; ``masks`` also decodes the predicted
+    segmentation of every step (for explanations; planning itself does not need it)."""
+
+    def __init__(self, model: WorldModel, masks: bool = False) -> None:
         self.model = model
+        self.masks = masks
 
     def predict_candidates(self, context: History, candidates: torch.Tensor) -> Prediction:
         self.model.eval()
         with torch.inference_mode():
-            return self.model.predict(context.bev, context.ego, context.actions, candidates)
+            return self.model.predict(
+                context.bev, context.ego, context.actions, candidates, masks=self.masks
+            )
 
     def goal(self, context: History) -> torch.Tensor:
         """The goal offset of the current ego vector: already in the current ego frame."""
