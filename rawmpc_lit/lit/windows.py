@@ -52,3 +52,10 @@ def episode_windows(episode: Episode, history: int, horizon: int) -> dict[str, t
     }
     out["actions"] = np.stack([episode["actions"][s : s + length - 1] for s in starts])
     return {key: torch.from_numpy(value) for key, value in out.items()}
+
+
+def as_frames(episode: Episode) -> dict[str, np.ndarray]:
+    """An episode from ``drive_episode`` as replay-buffer frames: one action per frame (the last
+    frame, where the episode stopped, gets a zero action that no window uses)."""
+    actions = np.concatenate([episode["actions"], np.zeros((1, 3), dtype=np.float32)])
+    return {**{k: episode[k] for k in ("bev", "seg", "ego", "events")}, "actions": actions}

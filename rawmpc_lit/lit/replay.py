@@ -1,0 +1,96 @@
+"""Replay buffer of interaction frames, sampled as windows that never cross an episode boundary.
+
+Frames are stored in arrival order in a ring of ``capacity`` slots (the oldest are overwritten).
+Each slot holds one observation (``bev`` as float16, ``seg``, ``ego``), the ``events`` that
+happened on the way into it, the ``action`` executed from it, and the id of its episode. A window
+of ``length`` consecutive slots is valid when all of them belong to one episode, in order; the
+last frame of a window needs no action. Episodes may arrive in pieces (online collection stops
+mid-episode); a piece continues its episode when it carries the same id.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import torch
+
+from rawmpc_lit.env.events import EVENT_TYPES
+
+
+class ReplayBuffer:
+    def __init__(
+        self,
+        capacity: int,
+        bev_shape: tuple[int, int, int] = (5, 64, 64),
+        ego_size: int = 7,
+    ) -> None:
+        if capacity < 2:
+            raise ValueError(f"capacity must be >= 2, got {capacity}")
+        self.capacity = capacity
+        self.bev = np.zeros((capacity, *bev_shape), dtype=np.float16)
+        self.seg = np.zeros((capacity, *bev_shape[1:]), dtype=np.uint8)
+        self.ego = np.zeros((capacity, ego_size), dtype=np.float32)
+        self.events = np.zeros((capacity, len(EVENT_TYPES)), dtype=np.float32)
+        self.actions = np.zeros((capacity, 3), dtype=np.float32)
+        self.episode = np.full(capacity, -1, dtype=np.int64)
+        self.step = np.full(capacity, -1, dtype=np.int64)
+        self.warmup = np.zeros(capacity, dtype=bool)
+        self._next = 0
+        self._size = 0
+        self._last_step: dict[int, int] = {}
+
+    def __len__(self) -> int:
+        return self._size
+
+    def add(self, episode_id: int, frames: Mapping[str, np.ndarray], warmup: bool = False) -> None:
+        """Append consecutive frames of one episode.
+
+        ``frames``: ``bev`` ``(T, C, H, W)``, ``seg`` ``(T, H, W)``, ``ego`` ``(T, 7)``, ``events``
+        ``(T, alpha)`` and ``actions`` ``(T, 3)`` (the action taken from each frame; the last may
+        be anything when the episode ends there). Warm-up clips (logged by the IDM/MOBIL driver)
+        are stored with all-zero event targets, as in the paper (Sec. 3.2.1).
+        """
+        count = len(frames["bev"])
+        for key in ("seg", "ego", "events", "actions"):
+            if len(frames[key]) != count:
+                raise ValueError(f"frames[{key!r}] has {len(frames[key])} rows, bev has {count}")
+        first_step = self._last_step.get(episode_id, -1) + 1
+        slots = (self._next + np.arange(count)) % self.capacity
+        self.bev[slots] = frames["bev"]
+        self.seg[slots] = frames["seg"]
+        self.ego[slots] = frames["ego"]
+        self.events[slots] = 0.0 if warmup else frames["events"]
+        self.actions[slots] = frames["actions"]
+        self.episode[slots] = episode_id
+        self.step[slots] = first_step + np.arange(count)
+        self.warmup[slots] = warmup
+        self._last_step[episode_id] = first_step + count - 1
+        self._next = int((self._next + count) % self.capacity)
+        self._size = min(self._size + count, self.capacity)
+
+    def valid_starts(self, length: int) -> np.ndarray:
+        """Slots where a window of ``length`` frames of one episode, in order, begins."""
+        if self._size < length:
+            return np.zeros(0, dtype=np.int64)
+        oldest = (self._next - self._size) % self.capacity
+        starts = (oldest + np.arange(self._size - length + 1)) % self.capacity
+        window = (starts[:, None] + np.arange(length)) % self.capacity
+        same = (self.episode[window] == self.episode[window[:, :1]]).all(axis=1)
+        ordered = (np.diff(self.step[window], axis=1) == 1).all(axis=1)
+        return starts[same & ordered]
+
+    def sample(self, batch: int, length: int, rng: np.random.Generator) -> dict[str, torch.Tensor]:
+        """``batch`` windows of ``length`` frames, uniformly over the valid ones."""
+        starts = self.valid_starts(length)
+        if not len(starts):
+            raise ValueError(f"no window of {length} frames in the buffer ({self._size} frames)")
+        chosen = rng.choice(starts, size=batch, replace=len(starts) < batch)
+        window = (chosen[:, None] + np.arange(length)) % self.capacity
+        return {
+            "bev": torch.from_numpy(self.bev[window].astype(np.float32)),
+            "seg": torch.from_numpy(self.seg[window].astype(np.int64)),
+            "ego": torch.from_numpy(self.ego[window]),
+            "events": torch.from_numpy(self.events[window]),
+            "actions": torch.from_numpy(self.actions[window[:, :-1]]),
+        }

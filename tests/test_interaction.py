@@ -1,0 +1,130 @@
+"""Risk-aware interaction: the mode schedule, soft selection and candidate sampling."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rawmpc_lit.env.action import ACTION_HIGH, ACTION_LOW
+from rawmpc_lit.planning.candidates import CandidateSampler
+from rawmpc_lit.planning.interaction import (
+    MODES,
+    EpsilonSchedule,
+    SoftSelection,
+    draw_mode,
+    mode_probabilities,
+)
+
+DRAWS = 20_000
+
+
+def within(observed: int, p: float, n: int = DRAWS, sigmas: float = 4.0) -> bool:
+    """Binomial tolerance: |observed - n p| <= 4 standard deviations (+1 for p in {0, 1})."""
+    return abs(observed - n * p) <= sigmas * np.sqrt(n * p * (1 - p)) + 1
+
+
+def test_schedule_is_linear_between_its_ends() -> None:
+    schedule = EpsilonSchedule()
+    assert schedule.at(0.0) == (1.0, 0.0)
+    assert schedule.at(1.0) == pytest.approx((0.0, 0.3))
+    assert schedule.at(0.25) == pytest.approx((0.75, 0.075))
+    assert schedule.at(7.0) == schedule.at(1.0)  # clamped
+
+
+@pytest.mark.parametrize("progress", [0.0, 0.3, 0.7, 1.0])
+@pytest.mark.parametrize("sampling", ["risk_aware", "eps_greedy", "random"])
+def test_mode_frequencies_follow_the_schedule(progress: float, sampling: str) -> None:
+    """Tolerance: each mode's count lies within 4 binomial standard deviations of n*p."""
+    eps1, eps2 = EpsilonSchedule().at(progress)
+    expected = {
+        "risk_aware": {"rand": eps1, "bad": (1 - eps1) * eps2, "good": (1 - eps1) * (1 - eps2)},
+        "eps_greedy": {"rand": eps1, "bad": 0.0, "good": 1 - eps1},
+        "random": {"rand": 1.0, "bad": 0.0, "good": 0.0},
+    }[sampling]
+    assert mode_probabilities(eps1, eps2, sampling) == pytest.approx(expected)
+    rng = np.random.default_rng(int(progress * 10))
+    draws = 5_000
+    drawn = [draw_mode(rng, eps1, eps2, sampling) for _ in range(draws)]
+    for mode in MODES:
+        count = drawn.count(mode)
+        assert within(count, expected[mode], n=draws), (mode, count, expected[mode])
+
+
+def test_unknown_sampling_is_rejected() -> None:
+    with pytest.raises(ValueError, match="unknown sampling"):
+        mode_probabilities(0.5, 0.1, "greedy")
+
+
+COSTS = np.array([3.0, -1.0, 0.5, 8.0, 2.0, -0.5, 6.0, 7.5, 1.0, 4.0])
+
+
+def test_good_samples_the_bottom_k_softly() -> None:
+    selection = SoftSelection(k=3, tau_good=0.5)
+    probs = selection.probabilities(COSTS, "good", np.zeros(10, dtype=bool))
+    pool = [1, 5, 2]  # the three cheapest
+    weights = np.exp(-COSTS[pool] / 0.5)
+    np.testing.assert_allclose(probs[pool], weights / weights.sum())
+    assert probs.sum() == pytest.approx(1.0) and not probs[np.setdiff1d(range(10), pool)].any()
+    rng = np.random.default_rng(0)
+    counts = np.bincount(
+        [selection.select(COSTS, "good", np.zeros(10, bool), rng) for _ in range(DRAWS)],
+        minlength=10,
+    )
+    assert set(np.flatnonzero(counts)) <= set(pool)
+    assert all(within(counts[i], probs[i]) for i in pool)
+
+
+def test_bad_samples_the_top_k_without_degenerate_ones() -> None:
+    selection = SoftSelection(k=4, tau_bad=1.0)
+    degenerate = np.zeros(10, dtype=bool)
+    degenerate[7] = True  # the second most costly is degenerate
+    probs = selection.probabilities(COSTS, "bad", degenerate)
+    pool = [3, 6, 9]  # top-4 = 3, 7, 6, 9; 7 filtered
+    weights = np.exp(COSTS[pool] / 1.0)
+    np.testing.assert_allclose(probs[pool], weights / weights.sum())
+    assert probs[7] == 0.0 and probs.sum() == pytest.approx(1.0)
+    rng = np.random.default_rng(1)
+    counts = np.bincount(
+        [selection.select(COSTS, "bad", degenerate, rng) for _ in range(DRAWS)], minlength=10
+    )
+    assert set(np.flatnonzero(counts)) <= set(pool)
+    assert all(within(counts[i], probs[i]) for i in pool)
+
+
+def test_bad_falls_back_to_rand_when_the_whole_top_k_is_degenerate() -> None:
+    selection = SoftSelection(k=2)
+    degenerate = np.zeros(10, dtype=bool)
+    degenerate[[3, 7]] = True
+    np.testing.assert_allclose(selection.probabilities(COSTS, "bad", degenerate), np.full(10, 0.1))
+
+
+def test_rand_is_uniform() -> None:
+    np.testing.assert_allclose(
+        SoftSelection().probabilities(COSTS, "rand", np.zeros(10, bool)), 0.1
+    )
+
+
+def test_candidates_are_smooth_in_range_manoeuvres() -> None:
+    sampler = CandidateSampler()
+    plans = sampler.sample(500, 10, np.random.default_rng(0))
+    assert plans.shape == (500, 10, 3) and plans.dtype == np.float32
+    assert (plans >= ACTION_LOW).all() and (plans <= ACTION_HIGH).all()
+    assert sampler.degenerate(plans).mean() < 0.05  # the sampler itself makes few degenerate ones
+    steer = plans[..., 0]
+    assert (steer.max(axis=1) > 0.03).any() and (steer.min(axis=1) < -0.03).any()  # lane changes
+    assert (plans[..., 2].mean(axis=1) > 0.6).any()  # stops
+    assert (plans[..., 1].mean(axis=1) > 0.6).any()  # accelerations
+    # Temporally smooth: consecutive steps are far closer than independent draws.
+    step_change = np.abs(np.diff(plans, axis=1)).mean()
+    shuffled = plans[:, np.random.default_rng(1).permutation(10)]
+    assert step_change < np.abs(plans[:, :, None] - shuffled[:, None]).mean()
+
+
+def test_degenerate_filter() -> None:
+    sampler = CandidateSampler(jump_threshold=0.5)
+    smooth = np.tile([0.0, 0.3, 0.0], (1, 5, 1)).astype(np.float32)
+    jumpy = smooth.copy()
+    jumpy[0, 2, 0] = 0.8  # steering jumps by 0.8
+    both = smooth.copy()
+    both[0, :, 1:] = 0.9  # full throttle and full brake at once
+    assert sampler.degenerate(np.concatenate([smooth, jumpy, both])).tolist() == [False, True, True]

@@ -1,0 +1,114 @@
+"""The proposer's distances and losses: W2 closed form, KL, InfoNCE on a toy problem, the cVAE."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from helpers import preset
+
+from rawmpc_lit.models.proposer import (
+    ActionProposer,
+    Gaussian,
+    info_nce,
+    kl_divergence,
+    proposer_losses,
+    wasserstein2,
+)
+
+
+def test_w2_between_diagonal_gaussians_matches_the_closed_form() -> None:
+    p = Gaussian(torch.tensor([1.0, 2.0, 0.0]), torch.tensor([0.5, 1.0, 2.0]))
+    q = Gaussian(torch.tensor([-1.0, 2.0, 3.0]), torch.tensor([1.5, 1.0, 0.5]))
+    # ||mu||^2 = 4 + 0 + 9 = 13, ||sigma||^2 = 1 + 0 + 2.25 = 3.25
+    assert wasserstein2(p, q).item() == pytest.approx(np.sqrt(16.25), rel=1e-6)
+    assert wasserstein2(p, p).item() == pytest.approx(0.0, abs=1e-3)
+    # Symmetric, and for equal sigmas the distance between the means.
+    assert wasserstein2(q, p).item() == pytest.approx(wasserstein2(p, q).item())
+    same_sigma = Gaussian(torch.tensor([4.0, 6.0, 0.0]), p.sigma)
+    assert wasserstein2(p, same_sigma).item() == pytest.approx(5.0, rel=1e-6)
+
+
+def test_kl_matches_the_closed_form_and_is_zero_on_itself() -> None:
+    p = Gaussian(torch.tensor([0.0]), torch.tensor([1.0]))
+    q = Gaussian(torch.tensor([1.0]), torch.tensor([2.0]))
+    by_hand = np.log(2.0) + (1.0 + 1.0) / (2 * 4.0) - 0.5
+    assert kl_divergence(p, q).item() == pytest.approx(by_hand, rel=1e-6)
+    assert kl_divergence(q, q).item() == pytest.approx(0.0, abs=1e-7)
+
+
+def test_info_nce_value_and_that_it_falls_on_separable_positives() -> None:
+    z = 2
+    positive = Gaussian(torch.zeros(1, z), torch.ones(1, z))
+    prior = Gaussian(torch.tensor([[3.0, 4.0]]), torch.ones(1, z))  # W2 = 5
+    negatives = Gaussian(
+        torch.tensor([[[0.0, 1.0], [6.0, 8.0]]]), torch.ones(1, 2, z)
+    )  # W2 = 1, 10
+    tau = 0.5
+    logits = torch.tensor([-5.0, -1.0, -10.0]) / tau
+    expected = -torch.log_softmax(logits, 0)[0]
+    assert info_nce(positive, prior, negatives, tau).item() == pytest.approx(
+        expected.item(), rel=1e-4
+    )
+
+    # Toy problem: learn a prior mean for each of 8 anchors whose negatives sit elsewhere.
+    torch.manual_seed(0)
+    anchors = Gaussian(torch.randn(8, z) * 3, torch.full((8, z), 0.5))
+    negs = Gaussian(anchors.mu[:, None] + torch.randn(8, 5, z) * 2, torch.full((8, 5, z), 0.5))
+    prior_mu = torch.zeros(8, z, requires_grad=True)
+    optimizer = torch.optim.Adam([prior_mu], lr=0.1)
+    first = None
+    for _ in range(200):
+        loss = info_nce(anchors, Gaussian(prior_mu, torch.full((8, z), 0.5)), negs, tau=0.3).mean()
+        first = float(loss.detach()) if first is None else first
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    assert float(loss) < 0.05 * first
+    assert torch.linalg.vector_norm(prior_mu - anchors.mu, dim=1).max() < 0.2
+
+
+def test_proposer_shapes_and_action_box() -> None:
+    torch.manual_seed(0)
+    proposer = ActionProposer(preset("smoke"), horizon=6)
+    bev, ego = torch.rand(2, 5, 64, 64), torch.randn(2, 7)
+    plans = proposer.propose(bev, ego, n=10)
+    assert plans.shape == (2, 10, 6, 3)
+    assert (plans[..., 0].abs() <= 1).all() and (
+        (plans[..., 1:] >= 0) & (plans[..., 1:] <= 1)
+    ).all()
+
+
+@pytest.mark.parametrize("with_negatives", [True, False])
+def test_proposer_losses_train_every_part(with_negatives: bool) -> None:
+    torch.manual_seed(0)
+    proposer = ActionProposer(preset("smoke"), horizon=4)
+    bev, ego = torch.rand(3, 5, 64, 64), torch.randn(3, 7)
+    positive = torch.rand(3, 4, 3)
+    negatives = torch.rand(3, 5, 4, 3) if with_negatives else None
+    losses = proposer_losses(
+        proposer, bev, ego, positive, negatives, beta=0.1, contrastive_weight=0.1, tau=0.3
+    )
+    assert ("contrastive" in losses) == with_negatives
+    losses["total"].backward()
+    starved = [
+        n for n, p in proposer.named_parameters() if p.grad is None or not p.grad.abs().sum() > 0
+    ]
+    assert not starved
+
+
+def test_proposer_learns_to_propose_the_positive() -> None:
+    torch.manual_seed(0)
+    proposer = ActionProposer(preset("smoke"), horizon=4)
+    bev, ego = torch.rand(4, 5, 64, 64), torch.randn(4, 7)
+    positive = torch.tensor([[0.2, 0.6, 0.0]]).repeat(4, 4, 1)
+    negatives = torch.tensor([[0.0, 0.0, 1.0]]).repeat(4, 5, 4, 1) + 0.05 * torch.randn(4, 5, 4, 3)
+    optimizer = torch.optim.Adam(proposer.parameters(), lr=3e-3)
+    for _ in range(300):
+        losses = proposer_losses(proposer, bev, ego, positive, negatives.clamp(0, 1), 0.1, 0.1, 0.3)
+        optimizer.zero_grad()
+        losses["total"].backward()
+        optimizer.step()
+    with torch.no_grad():
+        plans = proposer.propose(bev, ego, n=20, generator=torch.Generator().manual_seed(0))
+    assert (plans - positive[:, None]).abs().mean() < 0.1

@@ -1,0 +1,97 @@
+"""Replay windows never cross an episode boundary, also after the ring wraps around."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rawmpc_lit.lit.replay import ReplayBuffer
+from rawmpc_lit.lit.windows import as_frames
+
+
+def frames(episode_id: int, first_step: int, count: int) -> dict[str, np.ndarray]:
+    """Frames whose ego vector spells out (episode, step), so windows can be checked."""
+    ego = np.zeros((count, 7), dtype=np.float32)
+    ego[:, 0] = episode_id
+    ego[:, 1] = first_step + np.arange(count)
+    return {
+        "bev": np.full((count, 5, 64, 64), 0.5, dtype=np.float32),
+        "seg": np.zeros((count, 64, 64), dtype=np.uint8),
+        "ego": ego,
+        "events": np.ones((count, 4), dtype=np.float32),
+        "actions": np.tile(ego[:, :1], (1, 3)),
+    }
+
+
+def check_windows(buffer: ReplayBuffer, length: int, samples: int = 400) -> None:
+    windows = buffer.sample(samples, length, np.random.default_rng(0))
+    ego = windows["ego"].numpy()
+    assert (ego[:, :, 0] == ego[:, :1, 0]).all(), "a window mixes episodes"
+    assert (np.diff(ego[:, :, 1], axis=1) == 1).all(), "a window skips or repeats steps"
+    assert windows["actions"].shape == (samples, length - 1, 3)
+    np.testing.assert_array_equal(windows["actions"][..., 0].numpy(), ego[:, :-1, 0])
+
+
+def test_windows_never_cross_episodes() -> None:
+    buffer = ReplayBuffer(capacity=500)
+    rng = np.random.default_rng(1)
+    for episode_id in range(30):
+        buffer.add(episode_id, frames(episode_id, 0, int(rng.integers(2, 20))))
+    assert len(buffer) <= 500
+    check_windows(buffer, length=8)
+
+
+def test_windows_stay_valid_after_the_ring_wraps() -> None:
+    buffer = ReplayBuffer(capacity=50)
+    for episode_id in range(12):
+        buffer.add(episode_id, frames(episode_id, 0, 9))  # 108 frames through 50 slots
+    assert len(buffer) == 50
+    check_windows(buffer, length=6)
+    starts = buffer.valid_starts(6)
+    assert len(starts) > 0 and set(buffer.episode[starts]) <= set(range(6, 12))
+
+
+def test_an_episode_may_arrive_in_pieces() -> None:
+    buffer = ReplayBuffer(capacity=100)
+    buffer.add(7, frames(7, 0, 4))
+    buffer.add(8, frames(8, 0, 3))
+    buffer.add(7, frames(7, 4, 5))  # continues episode 7 after another episode's frames
+    # Slots hold 7:0-3, 8:0-2, 7:4-8. A window must be contiguous in slots and in steps, so of
+    # the 5-frame windows only the second piece of episode 7 holds one.
+    assert len(buffer.valid_starts(5)) == 1
+    assert len(buffer.valid_starts(3)) == 2 + 1 + 3
+    check_windows(buffer, length=5, samples=10)
+
+
+def test_warmup_clips_have_no_event_targets() -> None:
+    buffer = ReplayBuffer(capacity=20)
+    buffer.add(0, frames(0, 0, 10), warmup=True)
+    buffer.add(1, frames(1, 0, 10))
+    assert not buffer.events[buffer.episode == 0].any()
+    assert buffer.events[buffer.episode == 1].all()
+
+
+def test_errors() -> None:
+    with pytest.raises(ValueError, match="capacity"):
+        ReplayBuffer(capacity=1)
+    buffer = ReplayBuffer(capacity=10)
+    buffer.add(0, frames(0, 0, 3))
+    with pytest.raises(ValueError, match="no window of 5"):
+        buffer.sample(2, 5, np.random.default_rng(0))
+    bad = frames(1, 0, 3)
+    bad["seg"] = bad["seg"][:2]
+    with pytest.raises(ValueError, match="seg"):
+        buffer.add(1, bad)
+
+
+def test_real_episode_round_trip() -> None:
+    from rawmpc_lit.env import make_env
+    from rawmpc_lit.lit.windows import drive_episode
+
+    env = make_env("rawmpc/highway-v0", {"vehicles_count": 4, "expert_in_info": True})
+    episode = drive_episode(env, lambda obs, info: info["expert_action"], 8, seed=0)
+    buffer = ReplayBuffer(capacity=100)
+    buffer.add(0, as_frames(episode))
+    window = buffer.sample(1, len(episode["bev"]), np.random.default_rng(0))
+    np.testing.assert_allclose(window["bev"][0].numpy(), episode["bev"], atol=1e-3)
+    np.testing.assert_array_equal(window["actions"][0].numpy(), episode["actions"])
