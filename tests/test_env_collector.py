@@ -55,3 +55,13 @@ def test_bad_sizes_are_rejected() -> None:
         ParallelCollector("rawmpc/highway-v0", num_workers=1, envs_per_worker=1) as c,
     ):
         c.collect(expert_policy, 0)
+
+
+def test_the_observation_that_ends_an_episode_is_kept() -> None:
+    config = {"expert_in_info": True, "time_limit": 1.5, "vehicles_count": 0}
+    with ParallelCollector("rawmpc/highway-v0", config, num_workers=1, envs_per_worker=2) as c:
+        rollout = c.collect(expert_policy, 4)
+    assert set(rollout.final_obs) == {(2, 0), (2, 1)}  # 1.5 s at 2 Hz: the third step ends both
+    final = rollout.final_obs[(2, 0)]
+    assert final["ego"][1] > rollout.obs["ego"][2, 0, 1]  # it lies beyond the last stored frame
+    assert rollout.obs["ego"][3, 0, 1] == 0.0  # and the next frame starts a new route

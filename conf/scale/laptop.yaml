@@ -7,3 +7,11 @@ model:
   heads: 4
   ff_mult: 2
   seg_key_dim: 16
+train:
+  budget: 3000
+  epochs: 10
+  steps_per_epoch: 60
+  batch_size: 16
+proposer:
+  steps: 300
+  batch_size: 16

@@ -7,3 +7,12 @@ model:
   heads: 8
   ff_mult: 4
   seg_key_dim: 16
+train:
+  budget: 200000
+  epochs: 50
+  steps_per_epoch: 2000
+  batch_size: 64
+  capacity: 10000
+proposer:
+  steps: 20000
+  batch_size: 64

@@ -7,3 +7,16 @@ model:
   heads: 2
   ff_mult: 2
   seg_key_dim: 8
+planner:
+  horizon: 3
+train:
+  budget: 160
+  epochs: 2
+  steps_per_epoch: 2
+  batch_size: 4
+  num_samples: 10
+  capacity: 500
+proposer:
+  num_samples: 10
+  steps: 3
+  batch_size: 4

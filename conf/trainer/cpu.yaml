@@ -2,5 +2,4 @@
 accelerator: cpu
 devices: 1
 precision: 32-true
-max_steps: 1000
 log_every_n_steps: 10

@@ -2,5 +2,4 @@
 accelerator: gpu
 devices: 1
 precision: bf16-mixed
-max_steps: 10000
 log_every_n_steps: 50

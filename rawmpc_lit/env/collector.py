@@ -55,8 +55,8 @@ class EnvGroup(gym.Env):
 
     Its spaces are the batched spaces of the group. It never ends as a whole: the members' rewards,
     terminations and truncations travel in ``info`` (``group_reward`` etc.). The members' info masks
-    (``_key``) are dropped, or they would clash with the outer vector env's, and so is
-    ``final_obs`` (the observation that ended an episode), which would cross the pipe every step.
+    (``_key``) are dropped, or they would clash with the outer vector env's. ``final_obs`` (the
+    observation that ended an episode, only present on such steps) is kept: it holds the outcome.
     """
 
     def __init__(self, env_fns: list[Callable[[], gym.Env]]) -> None:
@@ -73,7 +73,6 @@ class EnvGroup(gym.Env):
     def step(self, action: np.ndarray):
         obs, reward, terminated, truncated, info = self.members.step(action)
         info = _without_masks(info)
-        info.pop("final_obs", None)
         info.update(group_reward=reward, group_terminated=terminated, group_truncated=truncated)
         return obs, 0.0, False, False, info
 
@@ -92,11 +91,15 @@ def _without_masks(info: dict[str, Any]) -> dict[str, Any]:
 def _flatten(value: Any, workers: int, group: int) -> Any:
     """Merge the (worker, member) axes of nested vector data; drop the workers' own masks."""
     if isinstance(value, dict):
-        return {
+        flat = {
             key: _flatten(item, workers, group)
             for key, item in value.items()
-            if not key.startswith("_")
+            if not key.startswith("_") and key != "final_obs"
         }
+        if "final_obs" in value:  # per worker, an object array of its members' (or None)
+            members = [np.full(group, None, object) if v is None else v for v in value["final_obs"]]
+            flat["final_obs"] = np.concatenate(members)
+        return flat
     if isinstance(value, np.ndarray) and value.shape[:2] == (workers, group):
         return value.reshape(workers * group, *value.shape[2:])
     return value
@@ -113,6 +116,9 @@ class Rollout:
     truncated: np.ndarray
     events: np.ndarray
     """``(T, num_envs, len(EVENT_TYPES))`` events of each step, in ``EVENT_TYPES`` order."""
+    final_obs: dict[tuple[int, int], dict[str, np.ndarray]] = field(default_factory=dict)
+    """``(t, env) -> observation`` where step ``t`` ended env's episode (the next ``obs[t + 1]``
+    of that env is the first of a new episode)."""
     episode_returns: list[float] = field(default_factory=list)
 
     @property
@@ -159,8 +165,9 @@ class ParallelCollector:
         obs_log: dict[str, list[np.ndarray]] = {key: [] for key in self.obs}
         actions, rewards, terminated, truncated, events = [], [], [], [], []
         finished: list[float] = []
+        final_obs: dict[tuple[int, int], dict[str, np.ndarray]] = {}
         grouped = (self.num_workers, self.envs_per_worker, 3)
-        for _ in tqdm(range(steps), desc="collect", disable=not progress, unit="step"):
+        for t in tqdm(range(steps), desc="collect", disable=not progress, unit="step"):
             action = np.asarray(policy(self.obs, self.info), dtype=np.float32)
             for key, value in self.obs.items():
                 obs_log[key].append(value.copy())
@@ -173,6 +180,9 @@ class ParallelCollector:
             for i in np.flatnonzero(term | trunc):
                 finished.append(float(self._returns[i]))
                 self._returns[i] = 0.0
+                final_obs[(t, int(i))] = {
+                    k: np.array(v) for k, v in self.info["final_obs"][i].items()
+                }
             actions.append(action)
             rewards.append(reward)
             terminated.append(term)
@@ -184,6 +194,7 @@ class ParallelCollector:
             terminated=np.stack(terminated),
             truncated=np.stack(truncated),
             events=np.stack(events),
+            final_obs=final_obs,
             episode_returns=finished,
         )
 

@@ -11,6 +11,7 @@ mid-episode); a piece continues its episode when it carries the same id.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -43,6 +44,27 @@ class ReplayBuffer:
     def __len__(self) -> int:
         return self._size
 
+    _ARRAYS = ("bev", "seg", "ego", "events", "actions", "episode", "step", "warmup")
+
+    def save(self, path: Path) -> None:
+        """Write the buffer to ``path`` (``.npz``), atomically."""
+        path = Path(path)
+        tmp = path.with_suffix(".tmp.npz")
+        meta = np.array([self._next, self._size])
+        last = np.array(sorted(self._last_step.items()), dtype=np.int64).reshape(-1, 2)
+        np.savez(tmp, meta=meta, last=last, **{k: getattr(self, k) for k in self._ARRAYS})
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: Path) -> ReplayBuffer:
+        data = np.load(path)
+        buffer = cls(len(data["bev"]), data["bev"].shape[1:], data["ego"].shape[1])
+        for key in cls._ARRAYS:
+            setattr(buffer, key, data[key].copy())
+        buffer._next, buffer._size = (int(v) for v in data["meta"])
+        buffer._last_step = {int(e): int(s) for e, s in data["last"]}
+        return buffer
+
     def add(self, episode_id: int, frames: Mapping[str, np.ndarray], warmup: bool = False) -> None:
         """Append consecutive frames of one episode.
 
@@ -69,8 +91,9 @@ class ReplayBuffer:
         self._next = int((self._next + count) % self.capacity)
         self._size = min(self._size + count, self.capacity)
 
-    def valid_starts(self, length: int) -> np.ndarray:
-        """Slots where a window of ``length`` frames of one episode, in order, begins."""
+    def valid_starts(self, length: int, warmup_only: bool = False) -> np.ndarray:
+        """Slots where a window of ``length`` frames of one episode, in order, begins (only in
+        warm-up clips, if asked)."""
         if self._size < length:
             return np.zeros(0, dtype=np.int64)
         oldest = (self._next - self._size) % self.capacity
@@ -78,11 +101,16 @@ class ReplayBuffer:
         window = (starts[:, None] + np.arange(length)) % self.capacity
         same = (self.episode[window] == self.episode[window[:, :1]]).all(axis=1)
         ordered = (np.diff(self.step[window], axis=1) == 1).all(axis=1)
-        return starts[same & ordered]
+        keep = same & ordered
+        if warmup_only:
+            keep &= self.warmup[starts]
+        return starts[keep]
 
-    def sample(self, batch: int, length: int, rng: np.random.Generator) -> dict[str, torch.Tensor]:
+    def sample(
+        self, batch: int, length: int, rng: np.random.Generator, warmup_only: bool = False
+    ) -> dict[str, torch.Tensor]:
         """``batch`` windows of ``length`` frames, uniformly over the valid ones."""
-        starts = self.valid_starts(length)
+        starts = self.valid_starts(length, warmup_only)
         if not len(starts):
             raise ValueError(f"no window of {length} frames in the buffer ({self._size} frames)")
         chosen = rng.choice(starts, size=batch, replace=len(starts) < batch)

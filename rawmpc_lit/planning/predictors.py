@@ -43,11 +43,15 @@ class LearnedPredictor:
         self.masks = masks
 
     def predict_candidates(self, context: History, candidates: torch.Tensor) -> Prediction:
+        was_training = self.model.training
         self.model.eval()
-        with torch.inference_mode():
-            return self.model.predict(
-                context.bev, context.ego, context.actions, candidates, masks=self.masks
-            )
+        try:
+            with torch.inference_mode():
+                return self.model.predict(
+                    context.bev, context.ego, context.actions, candidates, masks=self.masks
+                )
+        finally:
+            self.model.train(was_training)
 
     def goal(self, context: History) -> torch.Tensor:
         """The goal offset of the current ego vector: already in the current ego frame."""

@@ -1,0 +1,48 @@
+# python -m rawmpc_lit.train: warm-up -> risk-aware interactive world-model training -> distillation.
+defaults:
+  - env: highway
+  - model: default
+  - planner: default
+  - trainer: cpu
+  - logger: csv
+  - _self_
+  - scale: laptop       # sizes and budgets (after _self_: they override the values below)
+
+seed: 0
+run_dir: outputs/train/${env.name}/seed${seed}   # a rerun with the same run_dir resumes
+
+train:
+  budget: 3000          # environment frames in all (warm-up included, Table 8)
+  warmup_ratio: 0.1     # share of the budget logged by the IDM/MOBIL driver
+  sampling: risk_aware  # risk_aware | eps_greedy | random (Table 5)
+  epochs: 10            # online collection before each
+  steps_per_epoch: 50   # optimisation steps per epoch
+  batch_size: 16
+  capacity: 10000       # replay buffer [frames]
+  num_samples: 50       # N_s candidates ranked per segment
+  k: 5
+  tau_good: 0.5
+  tau_bad: 1.0
+  eps1: [1.0, 0.0]      # start, end (linear over the budget)
+  eps2: [0.0, 0.3]
+  workers: null         # collector processes (null: one per core)
+  lr: 1.0e-4
+  lr_min: 1.0e-5
+
+proposer:
+  supervision: pos_neg  # pos_neg | positive_only | expert (Table 6)
+  latent: 32
+  num_samples: 50
+  negatives: 5
+  beta_max: 0.1
+  contrastive_weight: 0.1
+  tau: 0.3
+  lr: 1.0e-3
+  steps: 300
+  batch_size: 16
+
+hydra:
+  run:
+    dir: ${run_dir}
+  job:
+    chdir: false

@@ -1,0 +1,1 @@
+"""Everything that drives: the collecting agent, RaWMPC, and (later) the baselines."""

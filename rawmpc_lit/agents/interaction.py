@@ -1,0 +1,92 @@
+"""The collecting agent of risk-aware interactive training (paper Sec. 3.2.2).
+
+A policy for ``ParallelCollector``: at the start of each segment of ``H`` steps it draws a mode
+(rand / bad / good, from the epsilon schedule at the current training progress), samples
+``num_samples`` smooth candidates, ranks them with the current world model's cost (Eq. 6) and
+softly selects one to execute for the whole segment. ``rand`` needs no ranking, so the world model
+only runs for the other modes.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import torch
+
+from rawmpc_lit.agents.history import HistoryTracker
+from rawmpc_lit.models.world_model import WorldModel
+from rawmpc_lit.planning.candidates import CandidateSampler
+from rawmpc_lit.planning.cost import risk_aware_cost
+from rawmpc_lit.planning.interaction import EpsilonSchedule, SoftSelection, draw_mode
+from rawmpc_lit.planning.predictors import LearnedPredictor
+
+
+class RiskAwareInteraction:
+    def __init__(
+        self,
+        model: WorldModel,
+        weights: Mapping[str, float],
+        horizon: int,
+        num_samples: int = 50,
+        sampling: str = "risk_aware",
+        schedule: EpsilonSchedule | None = None,
+        selection: SoftSelection | None = None,
+        sampler: CandidateSampler | None = None,
+        seed: int = 0,
+    ) -> None:
+        self.predictor = LearnedPredictor(model)
+        self.weights = dict(weights)
+        self.horizon, self.num_samples, self.sampling = horizon, num_samples, sampling
+        self.schedule = schedule or EpsilonSchedule()
+        self.selection = selection or SoftSelection()
+        self.sampler = sampler or CandidateSampler()
+        self.rng = np.random.default_rng(seed)
+        self.progress = 0.0
+        """Share of the training budget spent, in [0, 1]; set by the data module."""
+        self.mode_counts: Counter[str] = Counter()
+        self._history: HistoryTracker | None = None
+        self._plans: np.ndarray | None = None
+        self._step: np.ndarray | None = None
+
+    def __call__(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+        n = len(obs["ego"])
+        new_episode = np.asarray(info["time"]) == 0.0
+        if self._history is None or self._history.num_envs != n:
+            self._history = HistoryTracker(n, self.predictor.model.cfg.history)
+            self._plans = np.zeros((n, self.horizon, 3), dtype=np.float32)
+            self._step = np.zeros(n, dtype=np.int64)
+            new_episode = np.ones(n, dtype=bool)
+        self._history.observe(obs["bev"], obs["ego"], new_episode)
+        self._step[new_episode] = 0
+        replan = np.flatnonzero(self._step % self.horizon == 0)
+        if len(replan):
+            self._replan(replan)
+        actions = self._plans[np.arange(n), self._step % self.horizon]
+        self._step += 1
+        self._history.act(actions)
+        return actions
+
+    def _replan(self, envs: np.ndarray) -> None:
+        eps1, eps2 = self.schedule.at(self.progress)
+        modes = [draw_mode(self.rng, eps1, eps2, self.sampling) for _ in envs]
+        self.mode_counts.update(modes)
+        candidates = np.stack(
+            [self.sampler.sample(self.num_samples, self.horizon, self.rng) for _ in envs]
+        )
+        ranked = [i for i, mode in enumerate(modes) if mode != "rand"]
+        costs = np.zeros((len(envs), self.num_samples))
+        if ranked:
+            history = self._history.batch(envs[ranked])
+            prediction = self.predictor.predict_candidates(
+                history, torch.from_numpy(candidates[ranked])
+            )
+            goal = self.predictor.goal(history)
+            cost = risk_aware_cost(goal, prediction.displacement, prediction.events, self.weights)
+            costs[ranked] = cost.total.numpy()
+        for row, (env, mode) in enumerate(zip(envs, modes, strict=True)):
+            degenerate = self.sampler.degenerate(candidates[row])
+            chosen = self.selection.select(costs[row], mode, degenerate, self.rng)
+            self._plans[env] = candidates[row, chosen]

@@ -1,0 +1,85 @@
+"""The RaWMPC agent: propose, roll out, pick the least-cost sequence, execute, replan.
+
+``N`` proposals from the distilled cVAE -> world-model rollout -> argmin cost (Eq. 1) -> the
+first ``replan_every`` actions of the chosen sequence are executed before planning again
+(receding horizon; 1 by default: replan at every policy step, 0.5 s). With
+``action_selection=False`` the first proposal is executed as it is (Table 4, last row).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+import torch
+
+from rawmpc_lit.agents.history import HistoryTracker
+from rawmpc_lit.models.proposer import ActionProposer
+from rawmpc_lit.models.world_model import WorldModel
+from rawmpc_lit.planning.candidates import CandidateSampler
+from rawmpc_lit.planning.controller import Plan, PredictiveController
+from rawmpc_lit.planning.predictors import LearnedPredictor
+
+Proposals = Callable[[dict[str, np.ndarray]], torch.Tensor]
+"""Maps the current observation to ``(1, N, H, 3)`` candidate sequences."""
+
+
+class PlanningAgent:
+    """Predictive control over the candidates ``proposals`` makes (one env)."""
+
+    def __init__(
+        self,
+        world_model: WorldModel,
+        proposals: Proposals,
+        weights: Mapping[str, float],
+        horizon: int,
+        num_candidates: int,
+        action_selection: bool = True,
+        replan_every: int = 1,
+    ) -> None:
+        if not 1 <= replan_every <= horizon:
+            raise ValueError(f"replan_every must be in [1, horizon={horizon}], got {replan_every}")
+        self.controller = PredictiveController(
+            LearnedPredictor(world_model), weights, action_selection, horizon, num_candidates
+        )
+        self.proposals = proposals
+        self.replan_every = replan_every
+        self.history_length = world_model.cfg.history
+        self.reset()
+
+    def reset(self) -> None:
+        self.history = HistoryTracker(1, self.history_length)
+        self.last_plan: Plan | None = None
+        self._queue: list[np.ndarray] = []
+
+    def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+        new = np.array([self.history.bev is None or info.get("time", 1.0) == 0.0])
+        if new[0]:
+            self._queue = []
+        self.history.observe(obs["bev"][None], obs["ego"][None], new)
+        if not self._queue:
+            self.last_plan = self.controller.plan(self.history.batch(), self.proposals(obs))
+            self._queue = list(self.last_plan.actions[0, : self.replan_every].numpy())
+        action = np.asarray(self._queue.pop(0), dtype=np.float32)
+        self.history.act(action[None])
+        return action
+
+
+def proposer_proposals(proposer: ActionProposer, n: int, seed: int = 0) -> Proposals:
+    """``n`` candidates decoded from the distilled proposer's conditional prior."""
+    generator = torch.Generator().manual_seed(seed)
+    proposer.eval()
+
+    def propose(obs: dict[str, np.ndarray]) -> torch.Tensor:
+        with torch.inference_mode():
+            bev, ego = torch.from_numpy(obs["bev"])[None], torch.from_numpy(obs["ego"])[None]
+            return proposer.propose(bev, ego, n, generator).clone()
+
+    return propose
+
+
+def random_proposals(n: int, horizon: int, seed: int = 0) -> Proposals:
+    """``n`` random smooth candidates (the random-candidate agent, no proposer)."""
+    sampler, rng = CandidateSampler(), np.random.default_rng(seed)
+    return lambda obs: torch.from_numpy(sampler.sample(n, horizon, rng))[None]

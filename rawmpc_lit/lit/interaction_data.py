@@ -1,0 +1,226 @@
+"""``InteractionDataModule``: warm-up clips and online interaction in a replay buffer (Sec. 3.2).
+
+The total sample budget is fixed (as in Table 8): ``warmup_ratio`` of it are frames logged by the
+IDM/MOBIL driver (event targets forced to zero), the rest are collected online, in equal shares
+before every training epoch, with the current world model through the parallel collector. Each
+collection starts fresh episodes (the envs are reset), so no episode spans two collections. Each
+epoch runs a fixed number of optimisation steps on windows sampled from the buffer.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, IterableDataset
+
+from rawmpc_lit.env.collector import ParallelCollector, Policy, Rollout, expert_policy
+from rawmpc_lit.env.events import EVENT_TYPES
+from rawmpc_lit.lit.replay import ReplayBuffer
+
+
+def add_rollout(
+    buffer: ReplayBuffer, rollout: Rollout, episode_ids: np.ndarray, next_id: int, warmup: bool
+) -> int:
+    """Store a collector rollout as episode pieces; ``episode_ids`` (per env, updated in place)
+    continue across calls. Returns the next unused episode id.
+
+    The rollout's ``events[t]`` happened on the way into the next frame, so they are stored with
+    it; an episode's final frame comes from ``rollout.final_obs``.
+    """
+    steps, envs = rollout.actions.shape[:2]
+    for env in range(envs):
+        start = 0
+        for t in range(steps + 1):
+            ended = (t - 1, env) in rollout.final_obs
+            if t < steps and not ended:
+                continue
+            piece = slice(start, t)
+            frames = {key: rollout.obs[key][piece, env] for key in ("bev", "seg", "ego")}
+            frames["actions"] = rollout.actions[piece, env]
+            into = np.zeros((t - start, len(EVENT_TYPES)), dtype=np.float32)
+            into[1:] = rollout.events[start : t - 1, env]  # a piece's first frame starts it
+            frames["events"] = into
+            if ended:
+                final = rollout.final_obs[(t - 1, env)]
+                for key in ("bev", "seg", "ego"):
+                    frames[key] = np.concatenate([frames[key], final[key][None]])
+                frames["actions"] = np.concatenate(
+                    [frames["actions"], np.zeros((1, 3), np.float32)]
+                )
+                frames["events"] = np.concatenate(
+                    [frames["events"], rollout.events[t - 1, env][None]]
+                )
+            if len(frames["bev"]):
+                buffer.add(int(episode_ids[env]), frames, warmup=warmup)
+            if ended:
+                episode_ids[env] = next_id
+                next_id += 1
+            start = t
+    return next_id
+
+
+class WindowStream(IterableDataset):
+    """``steps`` batches of windows, each drawn from the buffer when it is asked for (so that
+    frames collected after the loader was built are sampled too)."""
+
+    def __init__(
+        self,
+        buffer: ReplayBuffer,
+        batch: int,
+        length: int,
+        steps: int,
+        seed: int,
+        warmup_only: bool = False,
+    ) -> None:
+        self.buffer, self.batch, self.length, self.steps = buffer, batch, length, steps
+        self.rng = np.random.default_rng(seed)
+        self.warmup_only = warmup_only
+
+    def __len__(self) -> int:
+        return self.steps
+
+    def __iter__(self) -> Iterator[dict[str, torch.Tensor]]:
+        for _ in range(self.steps):
+            yield self.buffer.sample(self.batch, self.length, self.rng, self.warmup_only)
+
+
+class InteractionDataModule(L.LightningDataModule):
+    def __init__(
+        self,
+        env_id: str,
+        env_config: Mapping[str, Any],
+        history: int,
+        horizon: int,
+        budget: int,
+        warmup_ratio: float,
+        epochs: int,
+        steps_per_epoch: int,
+        batch_size: int,
+        capacity: int = 10_000,
+        num_workers: int | None = None,
+        envs_per_worker: int = 2,
+        seed: int = 0,
+        progress: bool = True,
+    ) -> None:
+        super().__init__()
+        if not 0.0 <= warmup_ratio < 1.0:
+            raise ValueError(f"warmup_ratio must be in [0, 1), got {warmup_ratio}")
+        if budget < 1 or epochs < 1:
+            raise ValueError("budget and epochs must be >= 1")
+        self.env_id, self.env_config = env_id, dict(env_config)
+        self.window = history + horizon
+        self.budget, self.warmup_ratio, self.epochs = budget, warmup_ratio, epochs
+        self.steps_per_epoch, self.batch_size = steps_per_epoch, batch_size
+        self.num_workers, self.envs_per_worker = num_workers, envs_per_worker
+        self.seed, self.show_progress = seed, progress
+        self.buffer = ReplayBuffer(capacity)
+        self.collected = {"warmup": 0, "online": 0}
+        self._collector: ParallelCollector | None = None
+        self._episode_ids: np.ndarray | None = None
+        self._next_id = 0
+
+    # -- collection ------------------------------------------------------------------------
+    @property
+    def warmup_budget(self) -> int:
+        return round(self.warmup_ratio * self.budget)
+
+    @property
+    def online_per_epoch(self) -> int:
+        return math.ceil((self.budget - self.warmup_budget) / self.epochs)
+
+    @property
+    def progress(self) -> float:
+        """Share of the online budget collected so far."""
+        return self.collected["online"] / max(self.budget - self.warmup_budget, 1)
+
+    def _collect(self, policy: Policy, frames: int, warmup: bool, expert: bool) -> Rollout | None:
+        if frames <= 0:
+            return None
+        config = {**self.env_config, "expert_in_info": expert}
+        collector = ParallelCollector(
+            self.env_id,
+            config,
+            self.num_workers,
+            self.envs_per_worker,
+            seed=self.seed + self._next_id,
+        )
+        with collector:
+            steps = math.ceil(frames / collector.num_envs)
+            if not warmup and steps < self.window:
+                raise ValueError(
+                    f"an online collection of {frames} frames gives each of the "
+                    f"{collector.num_envs} envs {steps} steps, fewer than one training window "
+                    f"({self.window}); raise the budget or lower the epochs"
+                )
+            if self._episode_ids is None or len(self._episode_ids) != collector.num_envs:
+                self._episode_ids = self._next_id + np.arange(collector.num_envs)
+                self._next_id += collector.num_envs
+            rollout = collector.collect(policy, steps, progress=self.show_progress)
+        self._next_id = add_rollout(self.buffer, rollout, self._episode_ids, self._next_id, warmup)
+        # A new collector starts new episodes: the next call must not continue these ones.
+        self._episode_ids = self._next_id + np.arange(len(self._episode_ids))
+        self._next_id += len(self._episode_ids)
+        self.collected["warmup" if warmup else "online"] += rollout.num_steps
+        return rollout
+
+    def warm_up(self) -> None:
+        """Log the IDM/MOBIL driver's clips (once)."""
+        if not self.collected["warmup"]:
+            self._collect(expert_policy, self.warmup_budget, warmup=True, expert=True)
+
+    def collect_online(self, policy: Policy) -> Rollout | None:
+        """One epoch's share of online interaction (never beyond the budget)."""
+        remaining = self.budget - self.warmup_budget - self.collected["online"]
+        return self._collect(
+            policy, min(self.online_per_epoch, remaining), warmup=False, expert=False
+        )
+
+    # -- Lightning -------------------------------------------------------------------------
+    def train_dataloader(self) -> DataLoader:
+        stream = WindowStream(
+            self.buffer, self.batch_size, self.window, self.steps_per_epoch, self.seed
+        )
+        return DataLoader(stream, batch_size=None)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"collected": dict(self.collected), "next_id": self._next_id}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.collected = dict(state["collected"])
+        self._next_id = state["next_id"]
+
+    def save_buffer(self, path: Path) -> None:
+        self.buffer.save(path)
+
+    def load_buffer(self, path: Path) -> None:
+        self.buffer = ReplayBuffer.load(path)
+
+
+class OnlineCollection(L.Callback):
+    """Before every training epoch: collect that epoch's online share with the current model."""
+
+    def __init__(self, make_policy: Callable[[Any], Any], buffer_path: Path | None = None) -> None:
+        self.make_policy = make_policy
+        self.buffer_path = buffer_path
+        self.modes: dict[str, int] = {}
+
+    def on_train_epoch_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        data: InteractionDataModule = trainer.datamodule
+        policy = self.make_policy(pl_module)
+        policy.progress = data.progress
+        data.collect_online(policy)
+        for mode, count in getattr(policy, "mode_counts", {}).items():
+            self.modes[mode] = self.modes.get(mode, 0) + count
+        pl_module.log_dict(
+            {f"collect/{k}_frames": float(v) for k, v in data.collected.items()}, on_epoch=True
+        )
+
+    def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        if self.buffer_path is not None:
+            trainer.datamodule.save_buffer(self.buffer_path)

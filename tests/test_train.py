@@ -1,0 +1,103 @@
+"""``python -m rawmpc_lit.train`` end to end at ``scale=smoke``; a killed run resumes."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+
+from rawmpc_lit.agents.loading import random_candidate_agent, rawmpc_agent
+from rawmpc_lit.env import make_env
+from rawmpc_lit.lit.replay import ReplayBuffer
+from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
+from rawmpc_lit.train import run
+
+
+def smoke_cfg(run_dir: Path, *overrides: str):
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose(
+            config_name="train",
+            overrides=["scale=smoke", f"run_dir={run_dir}", "train.workers=1", *overrides],
+        )
+
+
+def drive(agent, steps: int = 6) -> list[np.ndarray]:
+    env = make_env("rawmpc/highway-v0", {"vehicles_count": 4})
+    obs, info = env.reset(seed=0)
+    actions = []
+    for _ in range(steps):
+        action = agent.act(obs, info)
+        assert action.shape == (3,) and np.isfinite(action).all()
+        actions.append(action)
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+    return actions
+
+
+@pytest.mark.slow
+def test_smoke_training_leaves_checkpoints_that_load_and_drive(tmp_path) -> None:
+    run_dir = run(smoke_cfg(tmp_path / "run"))
+    for name in ("config.yaml", "world_model.ckpt", "proposer.ckpt", "buffer.npz", "summary.json"):
+        assert (run_dir / name).exists(), name
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["world_model"]["collected"] == {"warmup": 16, "online": 144}
+    assert sum(summary["world_model"]["modes"].values()) > 0
+    buffer = ReplayBuffer.load(run_dir / "buffer.npz")
+    assert len(buffer) >= 160 and buffer.warmup.sum() >= 16
+    assert (run_dir / "logs").exists()  # CSV training curves
+    agent = rawmpc_agent(run_dir)
+    assert len(drive(agent)) >= 3
+    assert agent.last_plan is not None and agent.last_plan.candidates.shape[1:3] == (10, 3)
+    assert len(drive(random_candidate_agent(run_dir))) >= 3
+
+
+@pytest.mark.slow
+def test_a_killed_run_resumes_from_its_checkpoint(tmp_path) -> None:
+    run_dir = tmp_path / "run"
+    cmd = [
+        sys.executable,
+        "-m",
+        "rawmpc_lit.train",
+        "scale=smoke",
+        f"run_dir={run_dir}",
+        "train.workers=1",
+        "train.epochs=4",
+        "train.budget=400",
+        "train.steps_per_epoch=20",
+    ]
+    env = {**os.environ, "WANDB_MODE": "disabled"}
+    process = subprocess.Popen(
+        cmd,
+        cwd=PROJECT_ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    last = run_dir / "checkpoints" / "last.ckpt"
+    deadline = time.time() + 240
+    while not last.exists() and process.poll() is None and time.time() < deadline:
+        time.sleep(0.2)
+    assert last.exists(), "the run never wrote a checkpoint"
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    assert not (run_dir / "world_model.ckpt").exists()  # killed mid-training
+
+    finished = subprocess.run(
+        cmd, cwd=PROJECT_ROOT, env=env, capture_output=True, text=True, timeout=600
+    )
+    assert finished.returncode == 0, finished.stderr[-2000:]
+    assert "resuming from" in finished.stderr + finished.stdout
+    summary = json.loads((run_dir / "summary.json").read_text())
+    # The budget is spent exactly once: 10% warm-up, and four online shares, none repeated.
+    assert summary["world_model"]["collected"] == {"warmup": 40, "online": 360}
+    assert (run_dir / "proposer.ckpt").exists()
