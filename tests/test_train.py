@@ -101,3 +101,31 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path) -> None:
     # The budget is spent exactly once: 10% warm-up, and four online shares, none repeated.
     assert summary["world_model"]["collected"] == {"warmup": 40, "online": 360}
     assert (run_dir / "proposer.ckpt").exists()
+
+
+@pytest.mark.slow
+def test_quality_report_on_a_smoke_run(tmp_path) -> None:
+    from rawmpc_lit.quality import main
+
+    run_dir = run(smoke_cfg(tmp_path / "run"))
+    out = tmp_path / "quality.json"
+    args = [
+        "--run",
+        str(run_dir),
+        "--env",
+        "rawmpc/highway-v0",
+        "--routes",
+        "2",
+        "--event-episodes",
+        "2",
+    ]
+    assert main([*args, "--out", str(out)]) == 0
+    report = json.loads(out.read_text())
+    for agent in ("rawmpc", "random_candidates", "proposer_alone"):
+        assert report[agent]["routes"] == 2
+        low, high = report[agent]["collision_ci"]
+        assert 0.0 <= low <= report[agent]["collision_rate"] <= high <= 1.0
+    events = report["events"]
+    assert events["episodes"] <= 2
+    if events["episodes"]:
+        assert set(events) >= {"collision_vehicle", "any_collision"} and events["steps"] > 0

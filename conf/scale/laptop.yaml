@@ -13,5 +13,5 @@ train:
   steps_per_epoch: 60
   batch_size: 16
 proposer:
-  steps: 300
-  batch_size: 16
+  steps: 150            # each step ranks 50 candidates x batch with the world model
+  batch_size: 8
