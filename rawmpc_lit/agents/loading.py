@@ -6,27 +6,28 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
-from rawmpc_lit.agents.rawmpc import PlanningAgent, proposer_proposals, random_proposals
+from rawmpc_lit.agents.rawmpc import (
+    PlanningAgent,
+    Proposals,
+    proposer_proposals,
+    random_proposals,
+)
 from rawmpc_lit.lit.proposer_module import ProposerModule
 from rawmpc_lit.lit.world_model_module import WorldModelModule
+from rawmpc_lit.models.world_model import WorldModel
 
 
-def _parts(run_dir: Path):
-    run_dir = Path(run_dir)
-    cfg = OmegaConf.load(run_dir / "config.yaml")
-    world_model = WorldModelModule.load_from_checkpoint(run_dir / "world_model.ckpt").model.eval()
-    return cfg, world_model
+def _parts(run_dir: Path, overrides: dict) -> tuple[dict, WorldModel]:
+    """The run's planner config (with ``overrides``) and its trained world model."""
+    cfg = OmegaConf.load(Path(run_dir) / "config.yaml")
+    planner = {**OmegaConf.to_container(cfg.planner, resolve=True), **overrides}
+    world_model = WorldModelModule.load_from_checkpoint(Path(run_dir) / "world_model.ckpt").model
+    return planner, world_model.eval()
 
 
-def rawmpc_agent(run_dir: Path, replan_every: int = 1, seed: int = 0, **planner) -> PlanningAgent:
-    """RaWMPC (``agent=rawmpc``): proposer -> world model -> argmin. ``planner`` overrides the
-    run's planner config (e.g. ``action_selection=False``)."""
-    cfg, world_model = _parts(run_dir)
-    p = {**OmegaConf.to_container(cfg.planner, resolve=True), **planner}
-    proposer = ProposerModule.load_from_checkpoint(
-        Path(run_dir) / "proposer.ckpt", world_model=world_model, weights=p["event_weights"]
-    ).proposer
-    proposals = proposer_proposals(proposer, p["num_candidates"], seed)
+def _agent(
+    world_model: WorldModel, proposals: Proposals, p: dict, replan_every: int
+) -> PlanningAgent:
     return PlanningAgent(
         world_model,
         proposals,
@@ -38,17 +39,23 @@ def rawmpc_agent(run_dir: Path, replan_every: int = 1, seed: int = 0, **planner)
     )
 
 
-def random_candidate_agent(run_dir: Path, replan_every: int = 1, seed: int = 0) -> PlanningAgent:
+def rawmpc_agent(run_dir: Path, replan_every: int = 1, seed: int = 0, **planner) -> PlanningAgent:
+    """RaWMPC (``agent=rawmpc``): proposer -> world model -> argmin. ``planner`` overrides the
+    run's planner config (e.g. ``action_selection=False``)."""
+    p, world_model = _parts(run_dir, planner)
+    proposer = ProposerModule.load_from_checkpoint(
+        Path(run_dir) / "proposer.ckpt", world_model=world_model, weights=p["event_weights"]
+    ).proposer
+    return _agent(
+        world_model, proposer_proposals(proposer, p["num_candidates"], seed), p, replan_every
+    )
+
+
+def random_candidate_agent(
+    run_dir: Path, replan_every: int = 1, seed: int = 0, **planner
+) -> PlanningAgent:
     """The same predictive control over random smooth candidates (no proposer)."""
-    cfg, world_model = _parts(run_dir)
-    p = OmegaConf.to_container(cfg.planner, resolve=True)
-    proposals = random_proposals(p["num_candidates"], p["horizon"], seed)
-    return PlanningAgent(
-        world_model,
-        proposals,
-        p["event_weights"],
-        p["horizon"],
-        p["num_candidates"],
-        True,
-        replan_every,
+    p, world_model = _parts(run_dir, planner)
+    return _agent(
+        world_model, random_proposals(p["num_candidates"], p["horizon"], seed), p, replan_every
     )
