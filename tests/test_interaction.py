@@ -128,3 +128,22 @@ def test_degenerate_filter() -> None:
     both = smooth.copy()
     both[0, :, 1:] = 0.9  # full throttle and full brake at once
     assert sampler.degenerate(np.concatenate([smooth, jumpy, both])).tolist() == [False, True, True]
+
+
+def test_the_collecting_agent_advances_the_schedule_as_it_collects() -> None:
+    from helpers import preset
+
+    from rawmpc_lit.agents.interaction import RiskAwareInteraction
+    from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
+    from rawmpc_lit.models import WorldModel
+
+    agent = RiskAwareInteraction(
+        WorldModel(preset("smoke")), DEFAULT_EVENT_WEIGHTS, horizon=2, num_samples=4
+    )
+    agent.progress, agent.progress_per_frame = 0.5, 0.01
+    obs = {"bev": np.zeros((3, 5, 64, 64), np.float32), "ego": np.zeros((3, 7), np.float32)}
+    for step in range(4):
+        actions = agent(obs, {"time": np.full(3, 0.5 * step)})
+        assert actions.shape == (3, 3)
+    assert agent.progress == pytest.approx(0.5 + 4 * 3 * 0.01)
+    assert sum(agent.mode_counts.values()) == 3 * 2  # one draw per env and segment of 2 steps

@@ -45,7 +45,10 @@ class RiskAwareInteraction:
         self.sampler = sampler or CandidateSampler()
         self.rng = np.random.default_rng(seed)
         self.progress = 0.0
-        """Share of the training budget spent, in [0, 1]; set by the data module."""
+        """Share of the online budget spent, in [0, 1] (drives the epsilon schedule)."""
+        self.progress_per_frame = 0.0
+        """How much ``progress`` advances per collected frame (1 / online budget), so that the
+        schedule moves on within a collection too."""
         self.mode_counts: Counter[str] = Counter()
         self._history: HistoryTracker | None = None
         self._plans: np.ndarray | None = None
@@ -66,6 +69,7 @@ class RiskAwareInteraction:
             self._replan(replan)
         actions = self._plans[np.arange(n), self._step % self.horizon]
         self._step += 1
+        self.progress = min(1.0, self.progress + n * self.progress_per_frame)
         self._history.act(actions)
         return actions
 

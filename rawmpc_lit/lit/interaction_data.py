@@ -132,12 +132,16 @@ class InteractionDataModule(L.LightningDataModule):
 
     @property
     def online_per_epoch(self) -> int:
-        return math.ceil((self.budget - self.warmup_budget) / self.epochs)
+        return math.ceil(self.online_budget / self.epochs)
+
+    @property
+    def online_budget(self) -> int:
+        return self.budget - self.warmup_budget
 
     @property
     def progress(self) -> float:
         """Share of the online budget collected so far."""
-        return self.collected["online"] / max(self.budget - self.warmup_budget, 1)
+        return self.collected["online"] / max(self.online_budget, 1)
 
     def _collect(self, policy: Policy, frames: int, warmup: bool, expert: bool) -> Rollout | None:
         if frames <= 0:
@@ -176,7 +180,7 @@ class InteractionDataModule(L.LightningDataModule):
 
     def collect_online(self, policy: Policy) -> Rollout | None:
         """One epoch's share of online interaction (never beyond the budget)."""
-        remaining = self.budget - self.warmup_budget - self.collected["online"]
+        remaining = self.online_budget - self.collected["online"]
         return self._collect(
             policy, min(self.online_per_epoch, remaining), warmup=False, expert=False
         )
@@ -214,6 +218,7 @@ class OnlineCollection(L.Callback):
         data: InteractionDataModule = trainer.datamodule
         policy = self.make_policy(pl_module)
         policy.progress = data.progress
+        policy.progress_per_frame = 1.0 / max(data.online_budget, 1)
         data.collect_online(policy)
         for mode, count in getattr(policy, "mode_counts", {}).items():
             self.modes[mode] = self.modes.get(mode, 0) + count
