@@ -5,19 +5,12 @@ from __future__ import annotations
 import numpy as np
 import torch
 from highway_env.vehicle.behavior import IDMVehicle
-from omegaconf import OmegaConf
 
 from rawmpc_lit.env import make_env
 from rawmpc_lit.lit.windows import drive_episode, episode_windows
-from rawmpc_lit.models import WorldModelConfig
-from rawmpc_lit.paths import CONFIG_DIR
+from rawmpc_lit.models.config import scale_preset as preset  # noqa: F401  (the tests use it)
 
 SCALES = ("smoke", "laptop", "paper")
-
-
-def preset(scale: str, **overrides) -> WorldModelConfig:
-    sizes = OmegaConf.to_container(OmegaConf.load(CONFIG_DIR / "scale" / f"{scale}.yaml").model)
-    return WorldModelConfig(**{**sizes, **overrides})
 
 
 def crash_env(gap: float = 25.0, lead_speed: float = 10.0):

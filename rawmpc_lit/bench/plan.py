@@ -12,15 +12,14 @@ import statistics
 import time
 from typing import Any
 
-import numpy as np
 import torch
-from omegaconf import OmegaConf
 
 from rawmpc_lit.env import make_env
 from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
-from rawmpc_lit.models import WorldModel, WorldModelConfig
+from rawmpc_lit.lit.windows import drive_episode
+from rawmpc_lit.models import WorldModel
+from rawmpc_lit.models.config import scale_preset
 from rawmpc_lit.models.flops import decision_flops
-from rawmpc_lit.paths import CONFIG_DIR
 from rawmpc_lit.planning import History, LearnedPredictor, OraclePredictor, PredictiveController
 
 UNITS = {
@@ -37,26 +36,14 @@ UNITS = {
 CANDIDATES, HORIZON = 10, 10
 
 
-def preset(scale: str) -> WorldModelConfig:
-    sizes = OmegaConf.to_container(OmegaConf.load(CONFIG_DIR / "scale" / f"{scale}.yaml").model)
-    return WorldModelConfig(**sizes)
-
-
 def observed_history(env, steps: int) -> tuple[History, Any]:
-    """Drive the expert ``steps`` steps; the last ``steps`` observations form the history."""
-    obs, info = env.reset(seed=0)
-    bev, ego, actions = [obs["bev"]], [obs["ego"]], []
-    for _ in range(steps - 1):
-        action = info["expert_action"]
-        obs, _, _, _, info = env.step(action)
-        bev.append(obs["bev"])
-        ego.append(obs["ego"])
-        actions.append(action)
+    """Drive the expert until ``steps`` observations form the history."""
+    episode = drive_episode(env, lambda obs, info: info["expert_action"], steps - 1, seed=0)
 
-    def as_batch(xs: list[np.ndarray]) -> torch.Tensor:
-        return torch.from_numpy(np.stack(xs)).float()[None]
+    def as_batch(key: str) -> torch.Tensor:
+        return torch.from_numpy(episode[key]).float()[None]
 
-    return History(as_batch(bev), as_batch(ego), as_batch(actions)), env
+    return History(as_batch("bev"), as_batch("ego"), as_batch("actions")), env
 
 
 def candidates(n: int, horizon: int, seed: int = 0) -> torch.Tensor:
@@ -88,7 +75,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     torch.manual_seed(0)
     repeats, oracle_repeats, paper_repeats = (3, 1, 1) if quick else (50, 3, 3)
     env = make_env("rawmpc/highway-v0", {"expert_in_info": True})
-    laptop = preset("laptop")
+    laptop = scale_preset("laptop")
     history, env = observed_history(env, laptop.history)
     plans = candidates(CANDIDATES, HORIZON)
     learned = PredictiveController(LearnedPredictor(WorldModel(laptop)), DEFAULT_EVENT_WEIGHTS)
@@ -96,7 +83,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     decision = time_decisions(learned, history, plans, repeats)
     oracle_decision = time_decisions(oracle, env, plans, oracle_repeats)
 
-    paper = preset("paper")
+    paper = scale_preset("paper")
     paper_history, _ = observed_history(
         make_env("rawmpc/highway-v0", {"expert_in_info": True}), paper.history
     )

@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
+
+from omegaconf import OmegaConf
 
 from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.env.raster import BEV_CHANNELS, SEG_CLASSES
+from rawmpc_lit.paths import CONFIG_DIR
 
 
 @dataclass(frozen=True)
@@ -66,3 +70,9 @@ class WorldModelConfig:
     @property
     def num_events(self) -> int:
         return len(EVENT_TYPES)
+
+
+def scale_preset(scale: str, **overrides: Any) -> WorldModelConfig:
+    """The world-model sizes of a scale preset (``conf/scale/<scale>.yaml``), with overrides."""
+    sizes = OmegaConf.to_container(OmegaConf.load(CONFIG_DIR / "scale" / f"{scale}.yaml").model)
+    return WorldModelConfig(**{**sizes, **overrides})
