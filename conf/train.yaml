@@ -1,15 +1,18 @@
-# python -m rawmpc_lit.train: warm-up -> risk-aware interactive world-model training -> distillation.
+# python -m rawmpc_lit.train agent=<name>: the agent's training stages (RaWMPC: warm-up ->
+# risk-aware interactive world-model training -> distillation).
 defaults:
   - env: highway
   - model: default
   - planner: default
   - trainer: cpu
   - logger: csv
+  - eval: default       # the benchmark's settings (python -m rawmpc_lit.evaluate)
   - _self_
   - scale: laptop       # sizes and budgets (after _self_: they override the values below)
+  - agent: rawmpc       # rawmpc | rawmpc_nowarmup | idm | bc | ppo | mbrl | oracle (last: may override any)
 
 seed: 0
-run_dir: outputs/train/${env.name}/seed${seed}   # a rerun with the same run_dir resumes
+run_dir: outputs/train/${env.name}/${agent.name}/seed${seed}   # a rerun with the same run_dir resumes
 
 train:
   budget: 3000          # environment frames in all (warm-up included, Table 8)

@@ -14,77 +14,35 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from rawmpc_lit.agents.loading import random_candidate_agent, rawmpc_agent
 from rawmpc_lit.agents.rawmpc import PlanningAgent
-from rawmpc_lit.bench.expert import mean_ci, wilson
-from rawmpc_lit.env import EVENT_TYPES, make_env
-from rawmpc_lit.lit.windows import drive_episode, episode_windows
+from rawmpc_lit.env import make_env
+from rawmpc_lit.eval.events import event_episode, scores
+from rawmpc_lit.eval.metrics import mean_ci, wilson
 from rawmpc_lit.lit.world_model_module import WorldModelModule
-from rawmpc_lit.planning.candidates import CandidateSampler
 
 HELD_OUT = 10_000
 
 
 def event_quality(run_dir: Path, env_id: str, episodes: int, horizon: int) -> dict[str, Any]:
+    """Pooled event-prediction scores over ``episodes`` held-out episodes with a collision."""
     model = WorldModelModule.load_from_checkpoint(run_dir / "world_model.ckpt").model.eval()
-    h = model.cfg.history
     env = make_env(env_id)
-    sampler, rng = CandidateSampler(), np.random.default_rng(HELD_OUT)
-    plan: list[np.ndarray] = []
-    throttle = np.array([0.0, 1.0, 0.0], dtype=np.float32)
-
-    def risky_segments(obs, info):
-        if not plan:
-            segment = sampler.sample(1, horizon, rng)[0]
-            plan.extend(np.tile(throttle, (horizon, 1)) if rng.random() < 0.5 else segment)
-        return plan.pop(0)
-
-    truth, predicted = [], []
+    counts: Counter[str] = Counter()
     kept = 0
     for i in range(5 * episodes):
         if kept == episodes:
             break
-        plan.clear()
-        episode = drive_episode(env, risky_segments, 200, seed=HELD_OUT + i)
-        collided = episode["events"][:, :2].any()
-        if not collided or len(episode["bev"]) < h + horizon:
-            continue
-        kept += 1
-        windows = episode_windows(episode, h, horizon)
-        with torch.inference_mode():
-            prediction = model.predict(
-                windows["bev"][:, :h].float(),
-                windows["ego"][:, :h].float(),
-                windows["actions"][:, : h - 1].float(),
-                windows["actions"][:, None, h - 1 :].float(),
-            )
-        truth.append(windows["events"][:, h:].numpy().reshape(-1, len(EVENT_TYPES)))
-        predicted.append(prediction.events[:, 0].numpy().reshape(-1, len(EVENT_TYPES)) > 0.5)
-    if not truth:
-        return {"episodes": 0, "steps": 0}
-    y, p = np.concatenate(truth) > 0.5, np.concatenate(predicted)
-    out: dict[str, Any] = {"episodes": kept, "steps": len(y)}
-    for j, name in enumerate(EVENT_TYPES):
-        tp = int((y[:, j] & p[:, j]).sum())
-        out[name] = {
-            "positives": int(y[:, j].sum()),
-            "recall": tp / max(int(y[:, j].sum()), 1),
-            "precision": tp / max(int(p[:, j].sum()), 1),
-        }
-    collision = y[:, :2].any(axis=1)
-    hit = p[:, :2].any(axis=1)
-    out["any_collision"] = {
-        "positives": int(collision.sum()),
-        "recall": int((collision & hit).sum()) / max(int(collision.sum()), 1),
-        "precision": int((collision & hit).sum()) / max(int(hit.sum()), 1),
-    }
-    return out
+        found = event_episode(model, env, HELD_OUT + i, horizon)
+        kept += int(found.pop("kept"))
+        counts.update(found)
+    return {"episodes": kept, **scores(counts)}
 
 
 def closed_loop(agent: PlanningAgent, env_id: str, routes: int) -> dict[str, Any]:

@@ -1,10 +1,13 @@
-"""``python -m rawmpc_lit.train``: warm-up -> interactive world-model training -> distillation.
+"""``python -m rawmpc_lit.train agent=<name>``: the agent's training stages, in order.
+
+An agent config (``conf/agent/``) lists its ``stages``: functions ``stage(cfg, run_dir) -> dict``
+run one after another; a finished stage is recorded in ``summary.json`` (with its statistics
+and time) and not run again. RaWMPC's stages are warm-up -> interactive world-model training
+(``world_model_stage``) and self-evaluation distillation (``proposer_stage``).
 
 Writes into ``run_dir``: the resolved ``config.yaml``; ``checkpoints/`` (the world model's last
 epoch) and ``buffer.npz`` (the replay buffer at that epoch), from which a killed run resumes;
-``world_model.ckpt`` and ``proposer.ckpt`` when their stage is done (a finished stage is not
-run again); the logger's training curves; and ``summary.json`` (budget spent, modes drawn,
-stage times).
+``world_model.ckpt`` and ``proposer.ckpt``; the logger's training curves; ``summary.json``.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from __future__ import annotations
 import json
 import logging
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -101,11 +105,19 @@ def train_world_model(
     return {"collected": data.collected, "modes": collection.modes}
 
 
-def distil(cfg: DictConfig, run_dir: Path, data: InteractionDataModule) -> None:
+def world_model_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
+    """Warm-up clips, then risk-aware interactive training of the world model (Sec. 3.2)."""
+    model_cfg = WorldModelConfig(**OmegaConf.to_container(cfg.model, resolve=True))
+    return train_world_model(cfg, run_dir, data_module(cfg, model_cfg))
+
+
+def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
+    """Self-evaluation distillation of the cVAE proposer from the frozen world model (Sec. 3.3)."""
     p = cfg.proposer
     world_model = WorldModelModule.load_from_checkpoint(run_dir / "world_model.ckpt").model
-    if not len(data.buffer):
-        data.load_buffer(run_dir / "buffer.npz")
+    model_cfg = WorldModelConfig(**OmegaConf.to_container(cfg.model, resolve=True))
+    data = data_module(cfg, model_cfg)
+    data.load_buffer(run_dir / "buffer.npz")
     module = ProposerModule(
         world_model,
         cfg.planner.event_weights,
@@ -136,26 +148,43 @@ def distil(cfg: DictConfig, run_dir: Path, data: InteractionDataModule) -> None:
     )
     trainer.fit(module, DataLoader(stream, batch_size=None))
     trainer.save_checkpoint(run_dir / "proposer.ckpt")
+    return {"steps": p.steps}
+
+
+Stage = Callable[[DictConfig, Path], dict[str, Any] | None]
+
+
+def stage_name(path: str) -> str:
+    return path.rsplit(".", 1)[-1]
+
+
+def is_trained(cfg: DictConfig, run_dir: Path) -> bool:
+    """Whether every training stage of ``cfg.agent`` has finished in ``run_dir``."""
+    summary_path = Path(run_dir) / "summary.json"
+    if not summary_path.exists():
+        return not cfg.agent.stages
+    done = json.loads(summary_path.read_text()).get("stages", {})
+    return all(stage_name(path) in done for path in cfg.agent.stages)
 
 
 def run(cfg: DictConfig) -> Path:
+    """Run the agent's unfinished training stages in ``cfg.run_dir``; return the run dir."""
     run_dir = Path(cfg.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
-    L.seed_everything(cfg.seed, workers=True)
-    model_cfg = WorldModelConfig(**OmegaConf.to_container(cfg.model, resolve=True))
-    data = data_module(cfg, model_cfg)
     summary_path = run_dir / "summary.json"
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
-    if not (run_dir / "world_model.ckpt").exists():
+    done = summary.setdefault("stages", {})
+    for path in cfg.agent.stages:
+        name = stage_name(path)
+        if name in done:
+            continue
+        L.seed_everything(cfg.seed, workers=True)
+        stage: Stage = hydra.utils.get_method(path)
         start = time.perf_counter()
-        summary["world_model"] = train_world_model(cfg, run_dir, data)
-        summary["world_model_seconds"] = time.perf_counter() - start
-        summary_path.write_text(json.dumps(summary, indent=2))
-    if not (run_dir / "proposer.ckpt").exists():
-        start = time.perf_counter()
-        distil(cfg, run_dir, data)
-        summary["proposer_seconds"] = time.perf_counter() - start
+        log.info("stage %s", name)
+        stats = stage(cfg, run_dir) or {}
+        done[name] = {**stats, "seconds": time.perf_counter() - start}
         summary_path.write_text(json.dumps(summary, indent=2))
     log.info("run complete: %s", run_dir)
     return run_dir

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rawmpc_lit.bench.expert import mean_ci, rate, wilson
+from rawmpc_lit.bench.expert import rate
+from rawmpc_lit.eval.metrics import mean_ci, wilson
 
 
 def test_wilson_interval_known_values() -> None:

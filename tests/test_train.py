@@ -49,8 +49,8 @@ def test_smoke_training_leaves_checkpoints_that_load_and_drive(tmp_path) -> None
     for name in ("config.yaml", "world_model.ckpt", "proposer.ckpt", "buffer.npz", "summary.json"):
         assert (run_dir / name).exists(), name
     summary = json.loads((run_dir / "summary.json").read_text())
-    assert summary["world_model"]["collected"] == {"warmup": 16, "online": 144}
-    assert sum(summary["world_model"]["modes"].values()) > 0
+    assert summary["stages"]["world_model_stage"]["collected"] == {"warmup": 16, "online": 144}
+    assert sum(summary["stages"]["world_model_stage"]["modes"].values()) > 0
     buffer = ReplayBuffer.load(run_dir / "buffer.npz")
     assert len(buffer) >= 160 and buffer.warmup.sum() >= 16
     assert (run_dir / "logs").exists()  # CSV training curves
@@ -99,7 +99,7 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path) -> None:
     assert "resuming from" in finished.stderr + finished.stdout
     summary = json.loads((run_dir / "summary.json").read_text())
     # The budget is spent exactly once: 10% warm-up, and four online shares, none repeated.
-    assert summary["world_model"]["collected"] == {"warmup": 40, "online": 360}
+    assert summary["stages"]["world_model_stage"]["collected"] == {"warmup": 40, "online": 360}
     assert (run_dir / "proposer.ckpt").exists()
 
 

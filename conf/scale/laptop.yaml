@@ -15,3 +15,7 @@ train:
 proposer:
   steps: 150            # each step ranks 50 candidates x batch with the world model
   batch_size: 8
+eval:
+  routes: 3             # x 8 scenarios per agent
+  pdms: {routes: 2}
+  events: {episodes: 3}

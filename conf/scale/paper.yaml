@@ -16,3 +16,7 @@ train:
 proposer:
   steps: 20000
   batch_size: 64
+eval:
+  routes: 25            # x 8 scenarios: 200 routes per agent (Bench2Drive has 220)
+  pdms: {routes: 10}
+  events: {episodes: 20}

@@ -20,3 +20,8 @@ proposer:
   num_samples: 10
   steps: 3
   batch_size: 4
+eval:
+  scenarios: [highway]
+  routes: 1
+  pdms: {routes: 1}
+  events: {episodes: 1}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
 from rawmpc_lit.agents.rawmpc import (
     PlanningAgent,
@@ -59,3 +59,9 @@ def random_candidate_agent(
     return _agent(
         world_model, random_proposals(p["num_candidates"], p["horizon"], seed), p, replan_every
     )
+
+
+def build_rawmpc(cfg: DictConfig, run_dir: Path) -> PlanningAgent:
+    """``agent=rawmpc`` from the evaluation config: its planner settings override the run's."""
+    planner = OmegaConf.to_container(cfg.planner, resolve=True)
+    return rawmpc_agent(run_dir, cfg.agent.replan_every, cfg.seed, **planner)

@@ -28,6 +28,8 @@ Proposals = Callable[[dict[str, np.ndarray]], torch.Tensor]
 class PlanningAgent:
     """Predictive control over the candidates ``proposals`` makes (one env)."""
 
+    env_config: Mapping[str, Any] = {}
+
     def __init__(
         self,
         world_model: WorldModel,
@@ -48,7 +50,11 @@ class PlanningAgent:
         self.history_length = world_model.cfg.history
         self.reset()
 
-    def reset(self) -> None:
+    @property
+    def world_model(self) -> WorldModel:
+        return self.controller.predictor.model
+
+    def reset(self, env: Any = None) -> None:
         self.history = HistoryTracker(1, self.history_length)
         self.last_plan: Plan | None = None
         self._queue: list[np.ndarray] = []

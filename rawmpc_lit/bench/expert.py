@@ -9,27 +9,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from rawmpc_lit.env import EVENT_TYPES, SCENARIOS, make_env
+from rawmpc_lit.eval.metrics import mean_ci, wilson
 
 UNITS: dict[str, str] = {}
-
-
-def wilson(successes: int, trials: int) -> tuple[float, float]:
-    interval = stats.binomtest(successes, trials).proportion_ci(method="wilson")
-    return float(interval.low), float(interval.high)
-
-
-def mean_ci(
-    values: np.ndarray, bounds: tuple[float, float] = (-np.inf, np.inf)
-) -> tuple[float, float, float]:
-    """Mean and Student-t 95% interval, clipped to the metric's ``bounds``."""
-    mean = float(np.mean(values))
-    if len(values) < 2 or np.allclose(values, mean):
-        return mean, mean, mean
-    low, high = stats.t.interval(0.95, len(values) - 1, loc=mean, scale=stats.sem(values))
-    return mean, float(max(low, bounds[0])), float(min(high, bounds[1]))
 
 
 def drive_routes(env_id: str, routes: int, first_seed: int = 1000) -> dict[str, np.ndarray]:

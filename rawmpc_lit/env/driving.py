@@ -10,11 +10,16 @@ with the paper's (``DrivingAction``, ``DrivingObservation``), gives each episode
 
 The reward is the negative per-step cost of Eq. 6 without discounting: metres of route progress
 minus ``sum_j lambda_j * E_j`` over the step's events.
+
+With ``record_frames`` the info also carries the ego's state at every simulation frame of the
+step (``frames``: x, y, heading, speed, and the mean speed of the vehicles within
+``surround_radius``, NaN if none), which the benchmark's comfort and efficiency metrics need.
+``frame_callbacks`` (functions of the env) run after every simulation frame.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -82,6 +87,8 @@ class DrivingScenario(AbstractEnv):
                 "stuck_patience": 15.0,
                 "stuck_speed": 0.5,
                 "expert_in_info": False,
+                "record_frames": False,
+                "surround_radius": 50.0,
                 "expert_target_speed": None,
                 "offscreen_rendering": True,
             }
@@ -132,6 +139,8 @@ class DrivingScenario(AbstractEnv):
         self.offroad_time = self.stuck_time = 0.0
         self.termination: str | None = None
         self._apply_weather()
+        self.frame_callbacks: list[Callable[[DrivingScenario], None]] = []
+        self.frame_log = [self.frame_state()] if self.config["record_frames"] else []
         target = self.config["expert_target_speed"] or ego.lane.speed_limit or 25.0
         route = self.route_tracker.route.lane_indices()
         self.expert = ExpertDriver(self.road, ego, route, target, self.weather.friction)
@@ -151,7 +160,21 @@ class DrivingScenario(AbstractEnv):
         self.event_monitor.snapshot(self.road)
         was_crashed, heading = ego.crashed, ego.heading
         progress = self.route_tracker.progress
-        super()._simulate(action)
+        self.frame_log = []
+        road_step = self.road.step
+
+        def step_frame(dt: float) -> None:
+            road_step(dt)
+            if self.config["record_frames"]:
+                self.frame_log.append(self.frame_state())
+            for callback in self.frame_callbacks:
+                callback(self)
+
+        self.road.step = step_frame
+        try:
+            super()._simulate(action)
+        finally:
+            del self.road.step
         dt = 1.0 / self.config["policy_frequency"]
         self.yaw_rate = float(
             np.arctan2(np.sin(ego.heading - heading), np.cos(ego.heading - heading)) / dt
@@ -164,6 +187,19 @@ class DrivingScenario(AbstractEnv):
         self.offroad_time = self.offroad_time + dt if self.events.off_road else 0.0
         self.stuck_time = self.stuck_time + dt if ego.speed < self.config["stuck_speed"] else 0.0
         self.termination = self._termination_reason()
+
+    def frame_state(self) -> list[float]:
+        """Ego x, y, heading, speed and the surrounding vehicles' mean speed (NaN if none)."""
+        ego = self.vehicle
+        others = [v for v in self.road.vehicles if v is not ego]
+        around = np.nan
+        if others:
+            positions = np.array([v.position for v in others])
+            distance = np.linalg.norm(positions - ego.position, axis=1)
+            near = distance <= self.config["surround_radius"]
+            if near.any():
+                around = float(np.mean([v.speed for v, n in zip(others, near, strict=True) if n]))
+        return [*map(float, ego.position), float(ego.heading), float(ego.speed), around]
 
     def _termination_reason(self) -> str | None:
         if self.config["terminate_on_collision"] and self.vehicle.crashed:
@@ -212,6 +248,8 @@ class DrivingScenario(AbstractEnv):
         }
         if self.config["expert_in_info"]:
             info["expert_action"] = self.expert_action()
+        if self.config["record_frames"]:
+            info["frames"] = np.array(self.frame_log, dtype=np.float32).reshape(-1, 5)
         return info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):

@@ -1,0 +1,11 @@
+# @package _global_
+# RaWMPC trained without the logged warm-up clips (the whole budget is interaction, Table 8's 0%).
+agent:
+  name: rawmpc_nowarmup
+  stages:
+    - rawmpc_lit.train.world_model_stage
+    - rawmpc_lit.train.proposer_stage
+  build: rawmpc_lit.agents.loading.build_rawmpc
+  replan_every: 1
+train:
+  warmup_ratio: 0.0

@@ -1,0 +1,1 @@
+"""Closed-loop benchmark: metrics, route runner, results store."""

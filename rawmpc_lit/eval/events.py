@@ -1,0 +1,88 @@
+"""Event-prediction quality (paper Table 10) on held-out rollouts that contain collisions.
+
+A held-out route is driven by random smooth candidates and, half of the segments, full throttle
+into the traffic; only episodes with a collision count. The world model rolls every window of
+the episode out with the executed actions, and each predicted event probability is compared,
+at 0.5, with what happened. Per episode and event type the confusion counts are kept (``tp``,
+``fp``, ``fn``, ``tn``), so that accuracy, recall and precision pool over any set of episodes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import torch
+
+from rawmpc_lit.env.events import EVENT_TYPES
+from rawmpc_lit.lit.windows import drive_episode, episode_windows
+from rawmpc_lit.models.world_model import WorldModel
+from rawmpc_lit.planning.candidates import CandidateSampler
+
+EVENT_GROUPS = (*EVENT_TYPES, "any_collision")
+
+
+def risky_episode(env, seed: int, horizon: int, max_steps: int = 200) -> dict[str, np.ndarray]:
+    """A held-out episode under risky driving (half the segments full throttle)."""
+    sampler, rng = CandidateSampler(), np.random.default_rng(seed)
+    plan: list[np.ndarray] = []
+    throttle = np.array([0.0, 1.0, 0.0], dtype=np.float32)
+
+    def policy(obs, info):
+        if not plan:
+            segment = sampler.sample(1, horizon, rng)[0]
+            plan.extend(np.tile(throttle, (horizon, 1)) if rng.random() < 0.5 else segment)
+        return plan.pop(0)
+
+    return drive_episode(env, policy, max_steps, seed=seed)
+
+
+def predicted_events(model: WorldModel, episode: Mapping[str, np.ndarray], horizon: int):
+    """``(truth, predicted)`` boolean ``(windows * H, 4)`` over every window of the episode."""
+    h = model.cfg.history
+    windows = episode_windows(episode, h, horizon)
+    with torch.inference_mode():
+        prediction = model.eval().predict(
+            windows["bev"][:, :h].float(),
+            windows["ego"][:, :h].float(),
+            windows["actions"][:, : h - 1].float(),
+            windows["actions"][:, None, h - 1 :].float(),
+        )
+    truth = windows["events"][:, h:].numpy().reshape(-1, len(EVENT_TYPES)) > 0.5
+    predicted = prediction.events[:, 0].numpy().reshape(-1, len(EVENT_TYPES)) > 0.5
+    return truth, predicted
+
+
+def confusion(truth: np.ndarray, predicted: np.ndarray) -> dict[str, float]:
+    """``<group>/tp|fp|fn|tn`` for each event type and for any collision."""
+    columns = {name: (truth[:, j], predicted[:, j]) for j, name in enumerate(EVENT_TYPES)}
+    columns["any_collision"] = (truth[:, :2].any(axis=1), predicted[:, :2].any(axis=1))
+    out: dict[str, float] = {}
+    for name, (y, p) in columns.items():
+        out[f"{name}/tp"] = float(np.sum(y & p))
+        out[f"{name}/fp"] = float(np.sum(~y & p))
+        out[f"{name}/fn"] = float(np.sum(y & ~p))
+        out[f"{name}/tn"] = float(np.sum(~y & ~p))
+    return out
+
+
+def event_episode(model: WorldModel, env, seed: int, horizon: int) -> dict[str, float]:
+    """Confusion counts of one held-out episode (``kept`` 0 when it has no collision)."""
+    episode = risky_episode(env, seed, horizon)
+    collided = bool(episode["events"][:, :2].any())
+    if not collided or len(episode["bev"]) < model.cfg.history + horizon:
+        return {"kept": 0.0}
+    return {"kept": 1.0, **confusion(*predicted_events(model, episode, horizon))}
+
+
+def scores(counts: Mapping[str, float]) -> dict[str, float]:
+    """Accuracy, recall and precision per group from pooled confusion counts (NaN if undefined)."""
+    out: dict[str, float] = {}
+    for name in EVENT_GROUPS:
+        tp, fp, fn, tn = (counts.get(f"{name}/{k}", 0.0) for k in ("tp", "fp", "fn", "tn"))
+        total = tp + fp + fn + tn
+        out[f"{name}/accuracy"] = (tp + tn) / total if total else float("nan")
+        out[f"{name}/recall"] = tp / (tp + fn) if tp + fn else float("nan")
+        out[f"{name}/precision"] = tp / (tp + fp) if tp + fp else float("nan")
+        out[f"{name}/positives"] = tp + fn
+    return out

@@ -1,0 +1,230 @@
+"""The benchmark's work list and its execution over worker processes.
+
+Three kinds of task, each filed in the results store under (scenario, route seed) once done:
+
+- ``route``: drive a held-out route closed loop (``routes``) -> RC, DS, success, efficiency,
+  comfortness, infractions; its trajectory is saved too;
+- ``pdms``: a 4 s non-reactive rollout from a logged state of that route (``pdms``), against the
+  oracle planner's progress from the same state (computed once, and filed as the reference);
+- ``events``: a held-out risky episode, for agents with a world model (``events``).
+
+A worker builds the agent afresh for every task, seeded by the task, so that a task's result
+does not depend on which worker ran it or in what order: a resumed evaluation that runs only
+the missing tasks gets the same numbers as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing
+import os
+from collections.abc import Iterator, Mapping
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import hydra
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from rawmpc_lit.agents.base import Agent
+from rawmpc_lit.agents.privileged import OracleAgent
+from rawmpc_lit.env import make_env
+from rawmpc_lit.env.collector import default_workers
+from rawmpc_lit.eval import events, pdms
+from rawmpc_lit.eval.routes import drive_route, route_metrics
+from rawmpc_lit.eval.store import ResultStore, RouteKey
+from rawmpc_lit.paths import CONFIG_DIR
+
+DONE_METRIC = {"route": "driving_score", "pdms": "pdms", "events": "kept"}
+UNHASHED_KEYS = (
+    "eval.routes",
+    "eval.pdms.routes",
+    "eval.events.episodes",
+    "eval.workers",
+    "eval.trajectories",
+    "eval.out_dir",
+    "results",
+)
+"""Settings that say how much to evaluate, how fast or where to, never what a task's result is."""
+REFERENCE_RUN = "pdms_reference"
+
+
+@dataclass(frozen=True)
+class Task:
+    kind: str
+    scenario: str
+    seed: int
+    reference_progress: float | None = None
+    """``pdms`` only: the oracle's progress from the same state, if already known."""
+
+
+def config_hash(cfg: DictConfig | Mapping, drop: tuple[str, ...] = UNHASHED_KEYS) -> str:
+    """A short hash of the resolved config without the keys in ``drop`` (dotted)."""
+    data = OmegaConf.to_container(OmegaConf.create(cfg), resolve=True)
+    for dotted in drop:
+        *parents, leaf = dotted.split(".")
+        node = data
+        for key in parents:
+            node = node.get(key, {}) if isinstance(node, dict) else {}
+        if isinstance(node, dict):
+            node.pop(leaf, None)
+    text = json.dumps(data, sort_keys=True, default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def scenario_config(cfg: DictConfig, scenario: str) -> dict[str, Any]:
+    """The ``conf/env/<scenario>.yaml`` node, in ``eval.weather`` if that is set."""
+    path = CONFIG_DIR / "env" / f"{scenario}.yaml"
+    if not path.exists():
+        known = sorted(p.stem for p in (CONFIG_DIR / "env").glob("*.yaml"))
+        raise ValueError(f"unknown scenario {scenario!r}; choose from {known}")
+    node = OmegaConf.load(path)
+    if cfg.eval.weather is not None:
+        node.weather = cfg.eval.weather
+    return OmegaConf.to_container(node, resolve=True)
+
+
+def reference_hash(cfg: DictConfig, scenario: str) -> str:
+    """What the oracle's PDMS reference from a logged state depends on."""
+    return config_hash(
+        {
+            "env": scenario_config(cfg, scenario),
+            "pdms": {k: v for k, v in cfg.eval.pdms.items() if k != "routes"},
+            "planner": cfg.planner,
+            "history": cfg.model.history,
+        },
+        drop=(),
+    )
+
+
+def tasks(cfg: DictConfig, store: ResultStore, with_events: bool) -> list[Task]:
+    """The tasks of this evaluation that the store does not hold yet."""
+    key = config_hash(cfg)
+    todo: list[Task] = []
+    counts = {"route": cfg.eval.routes, "pdms": cfg.eval.pdms.routes}
+    counts["events"] = cfg.eval.events.episodes if with_events else 0
+    for kind, count in counts.items():
+        done = store.done(cfg.run_id, key, DONE_METRIC[kind])
+        for scenario in cfg.eval.scenarios:
+            references = {}
+            if kind == "pdms":
+                found = store.frame(
+                    run_id=REFERENCE_RUN,
+                    config_hash=reference_hash(cfg, scenario),
+                    metric="reference_progress_m",
+                )
+                references = dict(zip(found.route_seed, found.value, strict=True))
+            for i in range(count):
+                seed = cfg.eval.first_seed + i
+                if (scenario, seed) not in done:
+                    todo.append(Task(kind, scenario, seed, references.get(seed)))
+    return todo
+
+
+# -- worker side ------------------------------------------------------------------------------
+_WORKER: dict[str, Any] = {}
+
+
+def init_worker(cfg: dict, run_dir: str | None) -> None:
+    torch.set_num_threads(1)
+    _WORKER.update(cfg=OmegaConf.create(cfg), run_dir=None if run_dir is None else Path(run_dir))
+
+
+def build_agent(cfg: DictConfig, run_dir: Path | None, seed: int) -> Agent:
+    """The evaluated agent, seeded for one task."""
+    task_cfg = cfg.copy()
+    task_cfg.seed = int(cfg.seed) * 1_000_003 + seed
+    return hydra.utils.get_method(cfg.agent.build)(task_cfg, run_dir)
+
+
+@cache
+def _env(scenario: str, agent_config: tuple, expert: bool) -> Any:
+    cfg = _WORKER["cfg"]
+    node = scenario_config(cfg, scenario)
+    config = {**node["config"], **dict(agent_config), "record_frames": True}
+    if expert:
+        config["expert_in_info"] = True
+    return make_env(node["id"], config)
+
+
+def run_task(task: Task) -> tuple[Task, dict[str, float], dict[str, float] | None]:
+    """Run one task in this worker; returns its metrics (and a new PDMS reference, if any)."""
+    cfg, run_dir = _WORKER["cfg"], _WORKER["run_dir"]
+    agent = build_agent(cfg, run_dir, task.seed)
+    env_config = tuple(sorted(agent.env_config.items()))
+    if task.kind == "route":
+        env = _env(task.scenario, env_config, False)
+        trajectory = drive_route(agent, env, task.seed)
+        if cfg.eval.trajectories:
+            out = Path(cfg.eval.out_dir) / "trajectories" / f"{task.scenario}_{task.seed}.npz"
+            trajectory.save(out)
+        return (
+            task,
+            route_metrics(trajectory, cfg.eval.checkpoint_spacing, cfg.eval.comfort_window),
+            None,
+        )
+    if task.kind == "pdms":
+        p = cfg.eval.pdms
+        env = _env(task.scenario, env_config, True)
+        state = pdms.log_state(env, task.seed, p.start, cfg.model.history, p.steps)
+        if state is None:  # the logged route ended before the window: nothing to score
+            return task, {"pdms": float("nan")}, None
+        reference, new_reference = task.reference_progress, None
+        if reference is None:
+            planner = cfg.planner
+            oracle = OracleAgent(
+                dict(planner.event_weights),
+                planner.horizon,
+                planner.num_candidates,
+                p.reference_replan_every,
+                seed=task.seed,
+            )
+            reference = pdms.rollout(oracle, state, p.steps).progress
+            new_reference = {"reference_progress_m": reference}
+        return task, pdms.pdms_scores(pdms.rollout(agent, state, p.steps), reference), new_reference
+    if task.kind == "events":
+        env = _env(task.scenario, (), False)
+        horizon = cfg.planner.horizon
+        return task, events.event_episode(agent.world_model, env, task.seed, horizon), None
+    raise ValueError(f"unknown task kind {task.kind!r}")
+
+
+# -- driver side ------------------------------------------------------------------------------
+def execute(
+    cfg: DictConfig, run_dir: Path | None, todo: list[Task], workers: int | None
+) -> Iterator[tuple[Task, dict[str, float], dict[str, float] | None]]:
+    """Run ``todo``, in ``workers`` processes (one per core by default), yielding as they end."""
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    workers = min(workers or default_workers(), max(len(todo), 1))
+    args = (resolved, None if run_dir is None else str(run_dir))
+    if workers == 1:
+        init_worker(*args)
+        yield from map(run_task, todo)
+        return
+    context = multiprocessing.get_context("spawn")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    with ProcessPoolExecutor(workers, context, initializer=init_worker, initargs=args) as pool:
+        for future in as_completed([pool.submit(run_task, task) for task in todo]):
+            yield future.result()
+
+
+def file_result(
+    cfg: DictConfig,
+    store: ResultStore,
+    task: Task,
+    result: dict[str, float],
+    reference: dict[str, float] | None,
+) -> None:
+    """Store one task's metrics (and the PDMS reference it computed) atomically."""
+    if reference is not None:
+        key = RouteKey(
+            REFERENCE_RUN, "oracle", reference_hash(cfg, task.scenario), task.scenario, task.seed
+        )
+        store.add(key, reference)
+    store.add(
+        RouteKey(cfg.run_id, cfg.agent.name, config_hash(cfg), task.scenario, task.seed), result
+    )

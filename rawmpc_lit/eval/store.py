@@ -1,0 +1,102 @@
+"""The results store: one long-format row per (run, agent, config hash, scenario, route seed,
+metric, value) in SQLite.
+
+Every route's rows go in with one transaction, so a killed evaluation leaves no half route, and
+the primary key makes a repeated insert a no-op, so a resumed one never duplicates a row. Tables
+and figures are always computed from the store, never edited by hand.
+"""
+
+from __future__ import annotations
+
+import sqlite3
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+COLUMNS = ("run_id", "agent", "config_hash", "scenario", "route_seed", "metric", "value")
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS results (
+    run_id TEXT NOT NULL,
+    agent TEXT NOT NULL,
+    config_hash TEXT NOT NULL,
+    scenario TEXT NOT NULL,
+    route_seed INTEGER NOT NULL,
+    metric TEXT NOT NULL,
+    value REAL,
+    PRIMARY KEY (run_id, agent, config_hash, scenario, route_seed, metric)
+)
+"""
+
+
+_INSERT = (
+    "INSERT INTO results VALUES (?, ?, ?, ?, ?, ?, ?) ON CONFLICT "
+    "(run_id, agent, config_hash, scenario, route_seed, metric) DO NOTHING"
+)
+"""A row already filed stays as it is; any other failure aborts the item's transaction."""
+
+
+@dataclass(frozen=True)
+class RouteKey:
+    """What one evaluated item (a route, a PDMS state, an event episode) is filed under."""
+
+    run_id: str
+    agent: str
+    config_hash: str
+    scenario: str
+    route_seed: int
+
+
+class ResultStore:
+    def __init__(self, path: Path | str) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        with self._connect() as db:
+            db.execute(_SCHEMA)
+
+    def _connect(self) -> sqlite3.Connection:
+        return sqlite3.connect(self.path, timeout=60.0)
+
+    def add(self, key: RouteKey, metrics: Mapping[str, float]) -> None:
+        """File all ``metrics`` of one item at once (all or nothing)."""
+        rows = [
+            (key.run_id, key.agent, key.config_hash, key.scenario, key.route_seed, name, value)
+            for name, value in metrics.items()
+        ]
+        db = self._connect()
+        try:
+            with db:
+                db.executemany(_INSERT, rows)
+        finally:
+            db.close()
+
+    def done(self, run_id: str, config_hash: str, metric: str) -> set[tuple[str, int]]:
+        """The (scenario, route seed) items of a run that already have ``metric``."""
+        db = self._connect()
+        try:
+            found = db.execute(
+                "SELECT scenario, route_seed FROM results "
+                "WHERE run_id = ? AND config_hash = ? AND metric = ?",
+                (run_id, config_hash, metric),
+            ).fetchall()
+        finally:
+            db.close()
+        return {(scenario, int(seed)) for scenario, seed in found}
+
+    def frame(self, **where: str | Iterable[str]) -> pd.DataFrame:
+        """All rows (optionally only those whose columns equal / lie in the given values)."""
+        clauses, params = [], []
+        for column, value in where.items():
+            if column not in COLUMNS:
+                raise ValueError(f"unknown column {column!r}; columns are {COLUMNS}")
+            values = [value] if isinstance(value, str | int) else list(value)
+            clauses.append(f"{column} IN ({', '.join('?' * len(values))})")
+            params.extend(values)
+        query = "SELECT * FROM results" + (" WHERE " + " AND ".join(clauses) if clauses else "")
+        db = self._connect()
+        try:
+            return pd.read_sql_query(query, db, params=params)
+        finally:
+            db.close()

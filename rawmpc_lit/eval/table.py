@@ -1,0 +1,100 @@
+"""Benchmark tables from the results store: mean and 95% interval per evaluated run.
+
+``python -m rawmpc_lit.eval.table [--results PATH] [--agents a b ...]`` prints the Markdown table
+of DS / SR / Efficiency / Comfortness (and RC, PDMS) of every run in the store.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from rawmpc_lit.eval import events
+from rawmpc_lit.eval.metrics import mean_ci, wilson
+from rawmpc_lit.eval.store import ResultStore
+
+BOUNDED = {
+    "DS": ("driving_score", (0.0, 100.0)),
+    "RC": ("route_completion", (0.0, 100.0)),
+    "Efficiency": ("efficiency", (0.0, np.inf)),
+    "Comfortness": ("comfortness", (0.0, 100.0)),
+    "PDMS": ("pdms", (0.0, 1.0)),
+}
+
+
+def interval(values: np.ndarray, bounds: tuple[float, float]) -> dict[str, float]:
+    values = values[np.isfinite(values)]
+    mean, low, high = mean_ci(values, bounds=bounds)
+    return {"mean": mean, "low": low, "high": high, "n": len(values)}
+
+
+def summarize(frame: pd.DataFrame) -> pd.DataFrame:
+    """One row per (run, config hash): each metric's mean, 95% interval and n."""
+    rows = []
+    for (run_id, agent, key), run in frame.groupby(["run_id", "agent", "config_hash"]):
+        wide = run.pivot_table(index=["scenario", "route_seed"], columns="metric", values="value")
+        row: dict[str, object] = {"run_id": run_id, "agent": agent, "config_hash": key}
+        for column, (metric, bounds) in BOUNDED.items():
+            if metric in wide:
+                for stat, value in interval(wide[metric].to_numpy(), bounds).items():
+                    row[f"{column}/{stat}"] = value
+        if "success" in wide:
+            success = wide["success"].dropna().to_numpy()
+            low, high = wilson(int(success.sum()), len(success))
+            row.update({"SR/mean": 100 * success.mean(), "SR/low": 100 * low})
+            row.update({"SR/high": 100 * high, "SR/n": len(success)})
+        if "kept" in wide:
+            kept = wide[wide["kept"] > 0].sum()
+            row.update({f"events/{k}": v for k, v in events.scores(kept.to_dict()).items()})
+            row["events/episodes"] = int((wide["kept"] > 0).sum())
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def cell(row: pd.Series, column: str, digits: int = 1) -> str:
+    mean = row.get(f"{column}/mean", math.nan)
+    if not np.isfinite(mean):
+        return "–"
+    low, high = row.get(f"{column}/low", math.nan), row.get(f"{column}/high", math.nan)
+    if not (np.isfinite(low) and np.isfinite(high)):
+        return f"{mean:.{digits}f}"
+    return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def markdown(
+    summary: pd.DataFrame,
+    columns: tuple[str, ...] = ("DS", "SR", "Efficiency", "Comfortness", "RC", "PDMS"),
+) -> str:
+    """The benchmark table: mean [95% interval] per metric; n = routes (states for PDMS)."""
+    table = pd.DataFrame(
+        {
+            "agent": summary["agent"],
+            "routes": summary.get("DS/n", pd.Series(dtype=float)).fillna(0).astype(int),
+            **{
+                c: [cell(r, c, 3 if c == "PDMS" else 1) for _, r in summary.iterrows()]
+                for c in columns
+            },
+        }
+    )
+    return table.to_markdown(index=False)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m rawmpc_lit.eval.table", description=__doc__)
+    parser.add_argument("--results", type=Path, default=Path("outputs/results.sqlite"))
+    parser.add_argument("--agents", nargs="*", help="only these agents (default: all)")
+    args = parser.parse_args(argv)
+    if not args.results.exists():
+        parser.error(f"no results store at {args.results}; run python -m rawmpc_lit.evaluate first")
+    frame = ResultStore(args.results).frame(**({"agent": args.agents} if args.agents else {}))
+    frame = frame[frame.run_id != "pdms_reference"]
+    print(markdown(summarize(frame)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

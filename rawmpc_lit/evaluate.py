@@ -1,0 +1,75 @@
+"""``python -m rawmpc_lit.evaluate agent=<name> [checkpoint=DIR]``: the closed-loop benchmark.
+
+Every scenario of ``eval.scenarios`` x ``eval.routes`` held-out route seeds, driven by the agent
+in parallel workers: Bench2Drive-style route metrics (RC, DS, SR, Efficiency, Comfortness), the
+NAVSIM-style PDMS on 4 s non-reactive rollouts from logged states, and, for agents with a world
+model, the event-prediction quality (Table 10). The agent's training run (``checkpoint``,
+``run_dir`` by default) is trained first when it is unfinished. Results go to the results store
+(``results``) one task at a time, so a killed evaluation resumes where it stopped; the summary
+table is written to ``eval.out_dir/summary.md`` and printed.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import hydra
+import pandas as pd
+from omegaconf import DictConfig, OmegaConf, open_dict
+from tqdm.auto import tqdm
+
+from rawmpc_lit import train
+from rawmpc_lit.eval import runner, table
+from rawmpc_lit.eval.store import ResultStore
+from rawmpc_lit.paths import CONFIG_DIR
+
+log = logging.getLogger(__name__)
+
+
+def trained_run(cfg: DictConfig) -> Path | None:
+    """The agent's training run, trained (or resumed) first if a stage is missing."""
+    if not cfg.agent.stages:
+        return None
+    run_dir = Path(cfg.checkpoint)
+    if not train.is_trained(cfg, run_dir):
+        log.info("training %s into %s first", cfg.agent.name, run_dir)
+        train_cfg = cfg.copy()
+        with open_dict(train_cfg):
+            train_cfg.run_dir = str(run_dir)
+        train.run(train_cfg)
+    return run_dir
+
+
+def evaluate(cfg: DictConfig) -> pd.DataFrame:
+    """Run the missing tasks of this evaluation; return its summary (one row)."""
+    start = time.perf_counter()
+    run_dir = trained_run(cfg)
+    store = ResultStore(cfg.results)
+    agent = runner.build_agent(cfg, run_dir, cfg.eval.first_seed)  # fails early on a bad run
+    with_events = getattr(agent, "world_model", None) is not None
+    todo = runner.tasks(cfg, store, with_events)
+    log.info("%s: %d tasks to run (%s)", cfg.run_id, len(todo), cfg.results)
+    results = runner.execute(cfg, run_dir, todo, cfg.eval.workers)
+    for task, metrics, reference in tqdm(results, total=len(todo), desc="evaluate"):
+        runner.file_result(cfg, store, task, metrics, reference)
+    frame = store.frame(run_id=cfg.run_id, config_hash=runner.config_hash(cfg))
+    summary = table.summarize(frame)
+    out_dir = Path(cfg.eval.out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    text = table.markdown(summary)
+    (out_dir / "summary.md").write_text(text + "\n")
+    summary.to_json(out_dir / "summary.json", orient="records", indent=2)
+    (out_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    log.info("%s\n%s\n(%.0f s)", cfg.run_id, text, time.perf_counter() - start)
+    return summary
+
+
+@hydra.main(config_path=str(CONFIG_DIR), config_name="evaluate", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    evaluate(cfg)
+
+
+if __name__ == "__main__":
+    main()

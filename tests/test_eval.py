@@ -1,0 +1,227 @@
+"""The benchmark: route scoring, the results store, PDMS rollouts, evaluate end to end."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+
+from rawmpc_lit.agents.privileged import IDMAgent
+from rawmpc_lit.env import make_env
+from rawmpc_lit.env.raster import RasterSpec
+from rawmpc_lit.eval import pdms
+from rawmpc_lit.eval.figures import to_pixels
+from rawmpc_lit.eval.routes import RouteTrajectory, drive_route, infractions, onsets, route_metrics
+from rawmpc_lit.eval.store import ResultStore, RouteKey
+from rawmpc_lit.evaluate import evaluate
+from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
+from tests.helpers import crash_env
+
+
+def trajectory(events: np.ndarray, progress_end: float, termination: str | None) -> RouteTrajectory:
+    """A straight route at 10 m/s, 1 m per frame, 5 frames per step, with the given events."""
+    steps = len(events) - 1
+    frames = np.zeros((5 * steps + 1, 5), dtype=np.float32)
+    frames[:, 0] = np.arange(len(frames))
+    frames[:, 3] = 10.0
+    frames[:, 4] = 20.0
+    progress = np.linspace(0.0, progress_end, steps + 1)
+    return RouteTrajectory(
+        frames, progress, events, np.zeros((steps, 3)), 100.0, termination, frame_dt=0.1
+    )
+
+
+def test_onsets_count_runs() -> None:
+    assert onsets(np.array([0, 1, 1, 0, 1, 0, 0, 1], bool)) == 3
+    assert onsets(np.zeros(4, bool)) == 0
+
+
+def test_route_with_a_vehicle_and_a_static_collision_scores_rc_times_both_penalties() -> None:
+    events = np.zeros((11, 4), dtype=bool)
+    events[3, 0] = True  # collision_vehicle
+    events[6:8, 1] = True  # one static collision spanning two steps
+    m = route_metrics(trajectory(events, 50.0, "collision"), 50.0, 20)
+    assert m["route_completion"] == pytest.approx(50.0)
+    assert m["penalty"] == pytest.approx(0.6 * 0.65)
+    assert m["driving_score"] == pytest.approx(50.0 * 0.6 * 0.65)
+    assert m["success"] == 0.0 and m["collision"] == 1.0
+    assert m["efficiency"] == pytest.approx(50.0)  # 10 m/s among 20 m/s traffic
+
+
+def test_rule_violations_off_route_distance_and_timeouts() -> None:
+    events = np.zeros((11, 4), dtype=bool)
+    events[1:3, 3] = events[5, 3] = True  # two separate violations
+    events[9:11, 2] = True  # off road for 2 of 10 equal steps: 20% of the distance
+    counts, off_pct = infractions(trajectory(events, 80.0, None))
+    assert counts == {"collision_vehicle": 0, "collision_static": 0, "red_light": 2, "timeout": 1}
+    assert off_pct == pytest.approx(20.0)
+    m = route_metrics(trajectory(events, 80.0, None), 50.0, 20)
+    assert m["penalty"] == pytest.approx(0.7**2 * 0.7 * 0.8)
+    clean = route_metrics(trajectory(np.zeros((11, 4), bool), 100.0, "route_completed"), 50, 20)
+    assert clean["success"] == 1.0 and clean["driving_score"] == 100.0
+
+
+def test_idm_route_is_recorded_frame_by_frame() -> None:
+    agent = IDMAgent()
+    env = make_env("rawmpc/highway-v0", {"record_frames": True, **agent.env_config})
+    route = drive_route(agent, env, seed=10_000)
+    steps = len(route.actions)
+    assert route.frames.shape == (5 * steps + 1, 5)
+    assert np.all(np.diff(route.progress) >= 0)
+    m = route_metrics(route, 50.0, 20)
+    assert 0 <= m["driving_score"] <= m["route_completion"] <= 100
+    assert 0 <= m["comfortness"] <= 100
+
+
+def test_store_files_a_route_all_or_nothing_and_never_twice(tmp_path) -> None:
+    store = ResultStore(tmp_path / "r.sqlite")
+    key = RouteKey("run", "idm", "abc", "highway", 10_000)
+    store.add(key, {"driving_score": 80.0, "success": 0.0})
+    store.add(key, {"driving_score": 80.0, "success": 0.0})  # a resumed run files it again
+    assert len(store.frame()) == 2
+    with pytest.raises(sqlite3.IntegrityError):
+        store.add(RouteKey("run", "idm", "abc", "highway", 10_001), {"ds": 1.0, None: 2.0})
+    assert len(store.frame()) == 2  # nothing of the failed route
+    assert store.done("run", "abc", "driving_score") == {("highway", 10_000)}
+    assert set(store.frame(route_seed=[10_000]).metric) == {"driving_score", "success"}
+
+
+def test_replayed_traffic_follows_its_log_whatever_the_ego_does() -> None:
+    env = make_env("rawmpc/highway-v0", {"record_frames": True, "expert_in_info": True})
+    state = pdms.log_state(env, seed=10_000, start=6, history=5, steps=4)
+    assert state is not None and state.actions.shape == (4, 3)
+    sim = pdms.replay_copy(state)
+    replay = [v for v in sim.road.vehicles if isinstance(v, pdms.ReplayVehicle)]
+    assert len(replay) == len(sim.road.vehicles) - 1
+    for _ in range(3):
+        sim.step(np.array([0.0, 0.0, 1.0], np.float32))  # the ego brakes, unlike the log
+    for vehicle in replay:
+        np.testing.assert_allclose(vehicle.position, vehicle.states[14, :2])  # 3 steps x 5 frames
+
+
+def test_ttc_sees_a_car_just_ahead_and_nothing_on_an_empty_road() -> None:
+    near = crash_env(gap=7.0, lead_speed=5.0).unwrapped
+    assert pdms.ttc_hit(near)
+    empty = make_env("rawmpc/highway-v0", {"vehicles_count": 0})
+    empty.reset(seed=0)
+    assert not pdms.ttc_hit(empty.unwrapped)
+    assert pdms.corners_on_road(empty.unwrapped).all()
+
+
+def test_pdms_of_the_reference_itself_has_full_progress() -> None:
+    env = make_env("rawmpc/highway-v0", {"record_frames": True, "expert_in_info": True})
+    state = pdms.log_state(env, seed=10_001, start=6, history=5, steps=4)
+    run = pdms.rollout(IDMAgent(), state, steps=4)
+    scores = pdms.pdms_scores(run, run.progress)
+    assert scores["ep"] == 1.0 and 0 <= scores["pdms"] <= 1
+
+
+def test_ego_frame_points_land_on_the_right_pixels() -> None:
+    spec = RasterSpec(rows=64, cols=64, resolution=1.0, ahead=40.0)
+    np.testing.assert_allclose(to_pixels(np.array([0.0, 0.0]), spec), [39.5, 31.5])
+    np.testing.assert_allclose(to_pixels(np.array([10.0, -2.0]), spec), [29.5, 29.5])
+
+
+def eval_cfg(tmp_path: Path, *overrides: str):
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose(
+            config_name="evaluate",
+            overrides=[
+                "scale=smoke",
+                f"results={tmp_path / 'results.sqlite'}",
+                f"eval.out_dir={tmp_path / 'out'}",
+                f"run_dir={tmp_path / 'run'}",
+                "eval.workers=1",
+                "train.workers=1",
+                *overrides,
+            ],
+        )
+
+
+@pytest.mark.slow
+def test_evaluate_idm_writes_a_summary_with_every_metric(tmp_path) -> None:
+    summary = evaluate(eval_cfg(tmp_path, "agent=idm", "eval.scenarios=[highway,merge]"))
+    row = summary.iloc[0]
+    assert row["DS/n"] == 2 and 0 <= row["DS/mean"] <= 100
+    assert 0 <= row["SR/mean"] <= 100 and np.isfinite(row["Comfortness/mean"])
+    assert row["PDMS/n"] >= 1
+    assert (tmp_path / "out" / "summary.md").read_text().startswith("| agent")
+    assert len(list((tmp_path / "out" / "trajectories").glob("*.npz"))) == 2
+
+
+@pytest.mark.slow
+def test_killed_evaluation_resumes_without_losing_or_duplicating_a_route(tmp_path) -> None:
+    args = ["agent=idm", "eval.routes=4", "eval.pdms.routes=0", "scale=smoke"]
+    common = [
+        f"results={tmp_path / 'killed.sqlite'}",
+        f"eval.out_dir={tmp_path / 'out'}",
+        "eval.workers=1",
+    ]
+    command = [sys.executable, "-m", "rawmpc_lit.evaluate", *args, *common]
+    env = {**os.environ, "PYTHONPATH": str(PROJECT_ROOT)}
+    process = subprocess.Popen(command, cwd=tmp_path, env=env, start_new_session=True)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            store = ResultStore(tmp_path / "killed.sqlite")
+            if len(store.done("idm/highway/seed0", *_hash(store), "driving_score")) >= 1:
+                break
+            time.sleep(0.2)
+        else:
+            pytest.fail("the evaluation filed no route in time")
+        os.killpg(process.pid, signal.SIGKILL)
+    finally:
+        process.wait()
+    filed_before = len(ResultStore(tmp_path / "killed.sqlite").frame())
+    subprocess.run(command, cwd=tmp_path, env=env, check=True)
+    resumed = ResultStore(tmp_path / "killed.sqlite").frame()
+    assert filed_before < len(resumed)
+    assert not resumed.duplicated(["scenario", "route_seed", "metric"]).any()
+    assert resumed.route_seed.nunique() == 4
+    fresh = evaluate(eval_cfg(tmp_path / "fresh", *args))  # the same routes, never killed
+    uninterrupted = ResultStore(tmp_path / "fresh" / "results.sqlite").frame()
+    merged = resumed.merge(uninterrupted, on=["scenario", "route_seed", "metric"])
+    assert len(merged) == len(uninterrupted) == len(resumed)
+    np.testing.assert_allclose(merged.value_x, merged.value_y)
+    assert fresh.iloc[0]["DS/n"] == 4
+
+
+def _hash(store: ResultStore) -> tuple[str]:
+    """The config hash of the only run in ``store`` (or a placeholder before any row)."""
+    frame = store.frame()
+    return (frame.config_hash.iloc[0] if len(frame) else "-",)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("agent", ["oracle", "rawmpc"])
+def test_planning_agents_are_evaluated_and_explained(tmp_path, agent) -> None:
+    from rawmpc_lit.explain import explain
+
+    small = ["planner.num_candidates=4"] if agent == "oracle" else []  # N x H simulator copies
+    summary = evaluate(eval_cfg(tmp_path, f"agent={agent}", *small))
+    assert summary.iloc[0]["DS/n"] == 1
+    if agent == "rawmpc":  # has a world model: event quality on held-out risky episodes
+        assert "events/episodes" in summary.columns
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(
+            config_name="explain",
+            overrides=[
+                "scale=smoke",
+                f"agent={agent}",
+                f"run_dir={tmp_path / 'run'}",
+                f"explain.out_dir={tmp_path / 'fig'}",
+                "explain.step=2",
+                "explain.max_steps=4",
+                *small,
+            ],
+        )
+    figure, gif = explain(cfg)
+    assert figure.stat().st_size > 10_000 and gif.exists()
