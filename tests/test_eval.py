@@ -15,7 +15,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from rawmpc_lit.agents.privileged import IDMAgent
-from rawmpc_lit.env import make_env
+from rawmpc_lit.env import SCENARIOS, make_env
 from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.eval import pdms
 from rawmpc_lit.eval.figures import to_pixels
@@ -105,6 +105,14 @@ def test_replayed_traffic_follows_its_log_whatever_the_ego_does() -> None:
         sim.step(np.array([0.0, 0.0, 1.0], np.float32))  # the ego brakes, unlike the log
     for vehicle in replay:
         np.testing.assert_allclose(vehicle.position, vehicle.states[14, :2])  # 3 steps x 5 frames
+
+
+@pytest.mark.parametrize("scenario", sorted(SCENARIOS))
+def test_every_scenario_replays_a_logged_state(scenario) -> None:
+    env = make_env(scenario, {"record_frames": True, "expert_in_info": True})
+    state = next(s for seed in range(10_000, 10_010) if (s := pdms.log_state(env, seed, 6, 5, 4)))
+    run = pdms.rollout(IDMAgent(), state, steps=4)
+    assert 0 <= pdms.pdms_scores(run, run.progress)["pdms"] <= 1
 
 
 def test_ttc_sees_a_car_just_ahead_and_nothing_on_an_empty_road() -> None:
@@ -225,3 +233,13 @@ def test_planning_agents_are_evaluated_and_explained(tmp_path, agent) -> None:
         )
     figure, gif = explain(cfg)
     assert figure.stat().st_size > 10_000 and gif.exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("agent", ["bc", "ppo", "mbrl", "rawmpc_nowarmup"])
+def test_every_learning_baseline_trains_at_smoke_scale_and_is_evaluated(tmp_path, agent) -> None:
+    summary = evaluate(eval_cfg(tmp_path, f"agent={agent}"))
+    row = summary.iloc[0]
+    assert row["agent"] == agent and row["DS/n"] == 1
+    assert 0 <= row["DS/mean"] <= row["RC/mean"] <= 100
+    assert (tmp_path / "run" / "summary.json").exists()

@@ -37,6 +37,7 @@ class ReplayVehicle(Vehicle):
     def __init__(self, road: Road, like: Vehicle, states: np.ndarray) -> None:
         super().__init__(road, like.position, like.heading, like.speed)
         self.LENGTH, self.WIDTH, self.diagonal = like.LENGTH, like.WIDTH, like.diagonal
+        self.route = getattr(like, "route", None)  # scenarios that remove arrived cars read it
         self.states = states
         self.frame = 0
 

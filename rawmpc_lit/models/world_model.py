@@ -153,6 +153,27 @@ class WorldModel(nn.Module):
             states.append(current)
         return torch.stack(states, dim=1).reshape(b, n, horizon, *state.shape[1:])
 
+    def imagine_step(
+        self, cache: KVCache | None, state: torch.Tensor, action: torch.Tensor, time: int
+    ) -> tuple[torch.Tensor, KVCache]:
+        """One iteration of ``rollout``'s loop, for a policy that picks each action from the state
+        it is in: ``state`` ``(B, S, d)`` and the ``action`` ``(B, 3)`` taken in it -> the next
+        state ``(B, S, d)`` and the cache for the step after. ``time`` indexes the time embedding:
+        the number of history blocks cached when the rollout began, plus the step."""
+        if not 0 <= time < self.time_embedding.shape[0]:
+            raise ValueError(f"time {time} is outside the {self.time_embedding.shape[0]} steps")
+        s_tok = self.cfg.state_tokens
+        t = self.time_embedding[time]
+        block = torch.cat(
+            [
+                state + (self.block_embedding[:s_tok] + t),
+                self.action_encoder(action) + self.block_embedding[s_tok:] + t,
+            ],
+            dim=1,
+        )
+        out, cache = self.transformer(block, cache)
+        return self.next_state(out[:, :s_tok]), cache
+
     # -- decoding --------------------------------------------------------------------------
     def decode(self, states: torch.Tensor, masks: bool = True, explain: bool = False) -> Decoded:
         """Decode states ``(..., S, d)``; ``masks`` adds segmentation masks, ``explain`` the
