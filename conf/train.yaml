@@ -12,7 +12,8 @@ defaults:
   - agent: rawmpc       # rawmpc | rawmpc_nowarmup | idm | bc | ppo | mbrl | oracle (last: may override any)
 
 seed: 0
-run_dir: outputs/train/${env.name}/${agent.name}/seed${seed}   # a rerun with the same run_dir resumes
+run_dir: outputs/train/${env.name}/${agent.name}/seed${seed}   # links to the agent's artifacts
+cache_dir: ${oc.env:RAWMPC_CACHE,outputs/cache}   # stage artifacts by config hash (shared, resumable)
 
 train:
   budget: 3000          # environment frames in all (warm-up included, Table 8)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import hydra
 import pandas as pd
-from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
 from rawmpc_lit import train
@@ -29,17 +29,16 @@ log = logging.getLogger(__name__)
 
 
 def trained_run(cfg: DictConfig) -> Path | None:
-    """The agent's training run, trained (or resumed) first if a stage is missing."""
+    """The agent's training run: ``checkpoint`` if it names another finished run, else this
+    config's own run (its stages trained first, or taken from the stage cache)."""
     if not cfg.agent.stages:
         return None
-    run_dir = Path(cfg.checkpoint)
-    if not train.is_trained(cfg, run_dir):
-        log.info("training %s into %s first", cfg.agent.name, run_dir)
-        train_cfg = cfg.copy()
-        with open_dict(train_cfg):
-            train_cfg.run_dir = str(run_dir)
-        train.run(train_cfg)
-    return run_dir
+    checkpoint = Path(cfg.checkpoint)
+    if checkpoint.resolve() != Path(cfg.run_dir).resolve():
+        if not train.is_trained(cfg, checkpoint):
+            raise FileNotFoundError(f"{checkpoint} is not a finished {cfg.agent.name} run")
+        return checkpoint
+    return train.run(cfg)
 
 
 def evaluate(cfg: DictConfig) -> pd.DataFrame:

@@ -1,13 +1,16 @@
 """``python -m rawmpc_lit.train agent=<name>``: the agent's training stages, in order.
 
-An agent config (``conf/agent/``) lists its ``stages``: functions ``stage(cfg, run_dir) -> dict``
-run one after another; a finished stage is recorded in ``summary.json`` (with its statistics
-and time) and not run again. RaWMPC's stages are warm-up -> interactive world-model training
-(``world_model_stage``) and self-evaluation distillation (``proposer_stage``).
+An agent config (``conf/agent/``) lists its ``stages``: functions ``fn(cfg, stage_dir) -> dict``
+declared with ``@stage(<config keys>)``, run one after another. Each stage's artifacts are cached
+under ``cache_dir`` by the hash of the config keys it depends on (and of the stages before it), so
+runs that differ only elsewhere (evaluation settings, a later stage) reuse them; see ``run``.
+RaWMPC's stages are warm-up -> interactive world-model training (``world_model_stage``: the world
+model's ``checkpoints/`` and ``buffer.npz``, from which a killed stage resumes, then
+``world_model.ckpt``) and self-evaluation distillation (``proposer_stage``: ``proposer.ckpt``).
 
-Writes into ``run_dir``: the resolved ``config.yaml``; ``checkpoints/`` (the world model's last
-epoch) and ``buffer.npz`` (the replay buffer at that epoch), from which a killed run resumes;
-``world_model.ckpt`` and ``proposer.ckpt``; the logger's training curves; ``summary.json``.
+``run_dir`` receives links to every artifact and to each stage's training curves
+(``logs/<stage>``), the resolved ``config.yaml`` and ``summary.json`` (each stage's statistics,
+time and cache directory).
 """
 
 from __future__ import annotations
@@ -15,7 +18,6 @@ from __future__ import annotations
 import json
 import logging
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,12 +28,14 @@ from omegaconf import DictConfig, OmegaConf
 from torch.utils.data import DataLoader
 
 from rawmpc_lit.agents.interaction import RiskAwareInteraction
+from rawmpc_lit.hashing import config_hash
 from rawmpc_lit.lit.interaction_data import InteractionDataModule, OnlineCollection, WindowStream
 from rawmpc_lit.lit.proposer_module import ProposerModule
 from rawmpc_lit.lit.world_model_module import WorldModelModule
 from rawmpc_lit.models import WorldModelConfig
 from rawmpc_lit.paths import CONFIG_DIR
 from rawmpc_lit.planning.interaction import EpsilonSchedule, SoftSelection
+from rawmpc_lit.stages import Stage, stage
 
 log = logging.getLogger(__name__)
 
@@ -105,12 +109,14 @@ def train_world_model(
     return {"collected": data.collected, "modes": collection.modes}
 
 
+@stage("env", "model", "train", "trainer", "planner.horizon", "planner.event_weights", "seed")
 def world_model_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Warm-up clips, then risk-aware interactive training of the world model (Sec. 3.2)."""
     model_cfg = WorldModelConfig(**OmegaConf.to_container(cfg.model, resolve=True))
     return train_world_model(cfg, run_dir, data_module(cfg, model_cfg))
 
 
+@stage("proposer", "trainer", "planner.horizon", "planner.event_weights", "seed")
 def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Self-evaluation distillation of the cVAE proposer from the frozen world model (Sec. 3.3)."""
     p = cfg.proposer
@@ -151,15 +157,51 @@ def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     return {"steps": p.steps}
 
 
-Stage = Callable[[DictConfig, Path], dict[str, Any] | None]
+BOOKKEEPING = frozenset({"config.yaml", "done.json", "summary.json"})
+"""Files of a stage directory that belong to it alone (never linked onward)."""
 
 
 def stage_name(path: str) -> str:
     return path.rsplit(".", 1)[-1]
 
 
+def stage_dirs(cfg: DictConfig) -> list[tuple[str, Stage, Path]]:
+    """Each stage of ``cfg.agent.stages`` with its cache directory
+    ``cache_dir/<stage>/<hash of its config keys and of the stages before it>``."""
+    chain, out = "", []
+    for path in cfg.agent.stages:
+        fn = hydra.utils.get_method(path)
+        keys = getattr(fn, "config_keys", None)
+        if keys is None:
+            raise TypeError(
+                f"{path} is not a training stage (declare it with rawmpc_lit.stages.stage)"
+            )
+        values = {key: resolved(cfg, key) for key in keys}
+        chain = config_hash({"stage": path, "config": values, "after": chain})
+        out.append((stage_name(path), fn, Path(cfg.cache_dir) / stage_name(path) / chain))
+    return out
+
+
+def resolved(cfg: DictConfig, key: str) -> Any:
+    """The plain, resolved value at a dotted ``key``."""
+    value = OmegaConf.select(cfg, key, throw_on_missing=True)
+    return OmegaConf.to_container(value, resolve=True) if OmegaConf.is_config(value) else value
+
+
+def link_files(source: Path, target: Path) -> None:
+    """Symlink ``source``'s artifacts (top-level files) into ``target``, replacing old links."""
+    for item in source.iterdir():
+        if item.name in BOOKKEEPING or not item.is_file():
+            continue
+        link = target / item.name
+        if link.is_symlink():
+            link.unlink()
+        if not link.exists():
+            link.symlink_to(item.resolve())
+
+
 def is_trained(cfg: DictConfig, run_dir: Path) -> bool:
-    """Whether every training stage of ``cfg.agent`` has finished in ``run_dir``."""
+    """Whether ``run_dir`` holds a finished run of every training stage of ``cfg.agent``."""
     summary_path = Path(run_dir) / "summary.json"
     if not summary_path.exists():
         return not cfg.agent.stages
@@ -168,24 +210,46 @@ def is_trained(cfg: DictConfig, run_dir: Path) -> bool:
 
 
 def run(cfg: DictConfig) -> Path:
-    """Run the agent's unfinished training stages in ``cfg.run_dir``; return the run dir."""
+    """Run the agent's stages that are not in the cache yet; link their artifacts into
+    ``cfg.run_dir`` (with ``config.yaml`` and ``summary.json``) and return it.
+
+    A stage runs in its own cache directory, which links the artifacts of the stages before it;
+    it is done when its ``done.json`` exists. A killed stage resumes there (the world-model stage
+    from its last checkpoint). Runs that share a stage's configuration share its artifacts."""
+    summary: dict[str, Any] = {"stages": {}, "dirs": {}}
+    previous: Path | None = None
+    for name, fn, stage_dir in stage_dirs(cfg):
+        done = stage_dir / "done.json"
+        if not done.exists():
+            stage_dir.mkdir(parents=True, exist_ok=True)
+            if previous is not None:
+                link_files(previous, stage_dir)
+            (stage_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+            L.seed_everything(cfg.seed, workers=True)
+            log.info("stage %s in %s", name, stage_dir)
+            start = time.perf_counter()
+            stats = fn(cfg, stage_dir) or {}
+            partial = done.with_suffix(".partial")
+            partial.write_text(json.dumps({**stats, "seconds": time.perf_counter() - start}))
+            partial.replace(done)
+        else:
+            log.info("stage %s: cached in %s", name, stage_dir)
+        summary["stages"][name] = json.loads(done.read_text())
+        summary["dirs"][name] = str(stage_dir)
+        previous = stage_dir
     run_dir = Path(cfg.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
+    if previous is not None:
+        link_files(previous, run_dir)
+    for name, stage_dir in summary["dirs"].items():  # each stage's training curves
+        logs, link = Path(stage_dir) / "logs", run_dir / "logs" / name
+        if logs.is_dir():
+            link.parent.mkdir(exist_ok=True)
+            if link.is_symlink():
+                link.unlink()
+            link.symlink_to(logs.resolve(), target_is_directory=True)
     (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
-    summary_path = run_dir / "summary.json"
-    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
-    done = summary.setdefault("stages", {})
-    for path in cfg.agent.stages:
-        name = stage_name(path)
-        if name in done:
-            continue
-        L.seed_everything(cfg.seed, workers=True)
-        stage: Stage = hydra.utils.get_method(path)
-        start = time.perf_counter()
-        log.info("stage %s", name)
-        stats = stage(cfg, run_dir) or {}
-        done[name] = {**stats, "seconds": time.perf_counter() - start}
-        summary_path.write_text(json.dumps(summary, indent=2))
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     log.info("run complete: %s", run_dir)
     return run_dir
 

@@ -17,3 +17,9 @@ def highway():
     env = make_env("rawmpc/highway-v0", {"vehicles_count": 8})
     yield env
     env.close()
+
+
+@pytest.fixture(autouse=True)
+def private_stage_cache(tmp_path, monkeypatch):
+    """Every test trains into its own stage cache (``cache_dir`` reads RAWMPC_CACHE)."""
+    monkeypatch.setenv("RAWMPC_CACHE", str(tmp_path / "stage-cache"))

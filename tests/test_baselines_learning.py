@@ -78,7 +78,7 @@ def test_ppo_trains_at_smoke_scale_on_the_budget_and_drives(tmp_path) -> None:
     assert (run_dir / "ppo.zip").exists() and not (run_dir / "ppo.part.zip").exists()
     stats = summary["stages"]["train_ppo"]
     assert stats["timesteps"] == cfg.train.budget == 160
-    assert (run_dir / "logs" / "ppo" / "metrics.csv").exists()
+    assert (run_dir / "logs" / "train_ppo" / "ppo" / "metrics.csv").exists()
     assert drive(agent) >= 3
     # Deterministic: the same observation gives the same action.
     env = make_env("rawmpc/highway-v0", {"vehicles_count": 4})

@@ -83,14 +83,16 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path) -> None:
         stderr=subprocess.DEVNULL,
         start_new_session=True,
     )
-    last = run_dir / "checkpoints" / "last.ckpt"
+    cache = Path(env["RAWMPC_CACHE"]) / "world_model_stage"
     deadline = time.time() + 240
-    while not last.exists() and process.poll() is None and time.time() < deadline:
+    while process.poll() is None and time.time() < deadline:
+        if list(cache.glob("*/checkpoints/last.ckpt")):
+            break
         time.sleep(0.2)
-    assert last.exists(), "the run never wrote a checkpoint"
+    assert list(cache.glob("*/checkpoints/last.ckpt")), "the run never wrote a checkpoint"
     os.killpg(process.pid, signal.SIGKILL)
     process.wait()
-    assert not (run_dir / "world_model.ckpt").exists()  # killed mid-training
+    assert not list(cache.glob("*/world_model.ckpt"))  # killed mid-training
 
     finished = subprocess.run(
         cmd, cwd=PROJECT_ROOT, env=env, capture_output=True, text=True, timeout=600
@@ -128,4 +130,34 @@ def test_quality_report_on_a_smoke_run(tmp_path) -> None:
     events = report["events"]
     assert events["episodes"] <= 2
     if events["episodes"]:
-        assert set(events) >= {"collision_vehicle", "any_collision"} and events["steps"] > 0
+        assert events["any_collision/positives"] > 0  # kept episodes all contain a collision
+        assert 0.0 <= events["any_collision/accuracy"] <= 1.0
+
+
+def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
+    from rawmpc_lit.train import stage_dirs
+
+    def dirs(*overrides: str) -> dict[str, Path]:
+        return {name: d for name, _, d in stage_dirs(smoke_cfg(tmp_path / "run", *overrides))}
+
+    base = dirs()
+    assert dirs("planner.action_selection=false") == base  # evaluation-only: shares training
+    supervision = dirs("proposer.supervision=expert")
+    assert supervision["world_model_stage"] == base["world_model_stage"]
+    assert supervision["proposer_stage"] != base["proposer_stage"]
+    horizon = dirs("planner.horizon=5")  # the world model trains on H-step windows
+    assert horizon["world_model_stage"] != base["world_model_stage"]
+    assert dirs("agent=mbrl")["world_model_stage"] == base["world_model_stage"]
+    assert dirs("agent=rawmpc_nowarmup")["world_model_stage"] != base["world_model_stage"]
+    assert dirs("seed=1")["world_model_stage"] != base["world_model_stage"]
+
+
+@pytest.mark.slow
+def test_agents_sharing_a_world_model_train_it_once(tmp_path) -> None:
+    rawmpc_dir = run(smoke_cfg(tmp_path / "rawmpc"))
+    trained = (rawmpc_dir / "world_model.ckpt").resolve()
+    stamp = trained.stat().st_mtime_ns
+    mbrl_dir = run(smoke_cfg(tmp_path / "mbrl", "agent=mbrl"))
+    assert (mbrl_dir / "world_model.ckpt").resolve() == trained
+    assert trained.stat().st_mtime_ns == stamp  # not trained again
+    assert (mbrl_dir / "mbrl.ckpt").exists() and not (mbrl_dir / "proposer.ckpt").exists()

@@ -38,6 +38,7 @@ from rawmpc_lit.env.action import ACTION_HIGH, ACTION_LOW
 from rawmpc_lit.env.collector import ParallelCollector, Policy
 from rawmpc_lit.env.raster import BEV_CHANNELS
 from rawmpc_lit.models.encoders import EGO_FEATURES, ego_features
+from rawmpc_lit.stages import stage
 from rawmpc_lit.train import make_logger
 
 CHUNK_STEPS = 256
@@ -173,6 +174,7 @@ def frame_loader(data: Mapping[str, np.ndarray], steps: int, batch_size: int) ->
     return DataLoader(dataset, batch_size=batch_size, sampler=sampler)
 
 
+@stage("env", "train", "agent", "trainer", "seed")
 def train_bc(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Collect ``train.budget`` noisy-expert frames, regress the policy on the clean labels."""
     a, t = cfg.agent, cfg.train

@@ -45,6 +45,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 from rawmpc_lit.agents.bc import DrivingEncoder
 from rawmpc_lit.env.collector import default_workers
 from rawmpc_lit.env.registry import make_env
+from rawmpc_lit.stages import stage
 from rawmpc_lit.train import make_logger
 
 POLICY_KEYS = ("bev", "ego")
@@ -115,6 +116,7 @@ def sb3_device(accelerator: str) -> str:
     return "cuda" if accelerator == "gpu" else "cpu"
 
 
+@stage("env", "train.budget", "train.workers", "agent", "trainer", "seed")
 def train_ppo(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """PPO on the ``cfg.env`` scenario for (at most) ``cfg.train.budget`` frames."""
     a = cfg.agent

@@ -15,8 +15,6 @@ the missing tasks gets the same numbers as an uninterrupted one.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import multiprocessing
 import os
 from collections.abc import Iterator, Mapping
@@ -30,6 +28,7 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from rawmpc_lit import hashing
 from rawmpc_lit.agents.base import Agent
 from rawmpc_lit.agents.privileged import OracleAgent
 from rawmpc_lit.env import make_env
@@ -63,17 +62,8 @@ class Task:
 
 
 def config_hash(cfg: DictConfig | Mapping, drop: tuple[str, ...] = UNHASHED_KEYS) -> str:
-    """A short hash of the resolved config without the keys in ``drop`` (dotted)."""
-    data = OmegaConf.to_container(OmegaConf.create(cfg), resolve=True)
-    for dotted in drop:
-        *parents, leaf = dotted.split(".")
-        node = data
-        for key in parents:
-            node = node.get(key, {}) if isinstance(node, dict) else {}
-        if isinstance(node, dict):
-            node.pop(leaf, None)
-    text = json.dumps(data, sort_keys=True, default=str)
-    return hashlib.sha1(text.encode()).hexdigest()[:12]
+    """The hash an evaluation's results are filed under (see ``UNHASHED_KEYS``)."""
+    return hashing.config_hash(cfg, drop)
 
 
 def scenario_config(cfg: DictConfig, scenario: str) -> dict[str, Any]:

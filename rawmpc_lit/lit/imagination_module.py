@@ -40,6 +40,7 @@ from rawmpc_lit.models.decoders import EGO_TARGET_SCALES
 from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.cost import risk_aware_cost
 from rawmpc_lit.planning.predictors import History
+from rawmpc_lit.stages import stage
 from rawmpc_lit.train import make_logger
 
 
@@ -206,6 +207,7 @@ class ImaginationModule(L.LightningModule):
         )
 
 
+@stage("agent", "planner.horizon", "planner.event_weights", "train.batch_size", "trainer", "seed")
 def train_mbrl(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """The MBRL stage: the actor-critic in the imagination of the run's frozen world model.
 
