@@ -20,7 +20,7 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
-from rawmpc_lit import train
+from rawmpc_lit import train, wandb_log
 from rawmpc_lit.eval import runner, table
 from rawmpc_lit.eval.store import ResultStore
 from rawmpc_lit.paths import CONFIG_DIR
@@ -61,6 +61,7 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
     (out_dir / "summary.md").write_text(text + "\n")
     summary.to_json(out_dir / "summary.json", orient="records", indent=2)
     (out_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    wandb_log.log_evaluation(cfg, summary)
     log.info("%s\n%s\n(%.0f s)", cfg.run_id, text, time.perf_counter() - start)
     return summary
 

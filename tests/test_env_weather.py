@@ -65,3 +65,16 @@ def test_presets_and_errors() -> None:
         resolve_weather({"fog": 1.0})
     with pytest.raises(ValueError, match="raster_dropout"):
         Weather(raster_dropout=1.0)
+
+
+def test_a_weather_mix_draws_each_episodes_weather() -> None:
+    from rawmpc_lit.env import WEATHER_PRESETS, make_env
+
+    env = make_env("rawmpc/highway-v0", {"weather": ["sunny", "rainy"], "vehicles_count": 2})
+    drawn = []
+    for seed in range(12):
+        env.reset(seed=seed)
+        u = env.unwrapped
+        drawn.append(u.weather)
+        assert u.action_type.friction == u.weather.friction  # the dynamics follow the draw
+    assert set(drawn) == {WEATHER_PRESETS["sunny"], WEATHER_PRESETS["rainy"]}

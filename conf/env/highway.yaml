@@ -1,7 +1,7 @@
 # Highway cruise: dense four-lane traffic, a share of drivers cut in aggressively.
 name: highway
 id: rawmpc/highway-v0
-weather: sunny  # sunny | rainy (rawmpc_lit.env.weather.WEATHER_PRESETS) or a mapping of Weather fields
+weather: sunny  # sunny | rainy (rawmpc_lit.env.weather.WEATHER_PRESETS) or a mapping of Weather fields, or a list of them (each episode draws one)
 config:
   weather: ${..weather}
   time_limit: 40.0

@@ -10,6 +10,7 @@ the per-step load and amortises the round trip. The collector presents the
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -148,7 +149,12 @@ class ParallelCollector:
         member = partial(make_env, env_id, dict(config or {}))
         group = partial(EnvGroup, [member] * envs_per_worker)
         # ``copy=False``: observations are views of shared memory; ``collect`` copies what it keeps.
-        self.envs = AsyncVectorEnv([group] * self.num_workers, shared_memory=True, copy=False)
+        # An explicit start method: inside a launcher's worker (joblib's loky) the default one
+        # cannot hand the shared-memory buffers to the env processes.
+        context = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+        self.envs = AsyncVectorEnv(
+            [group] * self.num_workers, shared_memory=True, copy=False, context=context
+        )
         obs, info = self.envs.reset(
             seed=[seed + w * envs_per_worker for w in range(self.num_workers)]
         )

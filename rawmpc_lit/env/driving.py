@@ -2,7 +2,9 @@
 
 Mixed in before a highway-env environment class, it replaces the task's action and observation
 with the paper's (``DrivingAction``, ``DrivingObservation``), gives each episode a route and a goal
-``p*``, detects the per-step events, applies the weather, and ends episodes by the suite's rules:
+``p*``, detects the per-step events, applies the weather (one preset, or a list of them of which
+each episode draws one: training on a mix for the domain-shift study), and ends episodes by the
+suite's rules:
 
 - terminated: a collision (``terminate_on_collision``), the route completed, off the road for more
   than ``offroad_patience`` seconds, or slower than ``stuck_speed`` for ``stuck_patience`` seconds;
@@ -102,7 +104,12 @@ class DrivingScenario(AbstractEnv):
                 raise ValueError(f"{type(self).__name__}: unknown config keys {sorted(unknown)}")
             deep_update(self.config, config)
         super().configure(None)
-        self.weather = resolve_weather(self.config["weather"])
+        spec = self.config["weather"]
+        mix = spec if isinstance(spec, list | tuple) else [spec]
+        if not mix:
+            raise ValueError("weather: give a preset, a mapping, or a non-empty list of them")
+        self.weathers = [resolve_weather(w) for w in mix]
+        self.weather = self.weathers[0]
         missing = set(EVENT_TYPES) - set(self.config["event_weights"])
         if missing:
             raise ValueError(f"event_weights lacks {sorted(missing)}")
@@ -120,6 +127,8 @@ class DrivingScenario(AbstractEnv):
         raise NotImplementedError(f"{type(self).__name__} must define its route")
 
     def _reset(self) -> None:
+        if len(self.weathers) > 1:  # a mix: each episode draws its weather
+            self.weather = self.weathers[int(self.np_random.integers(len(self.weathers)))]
         super()._reset()
         ego = self.vehicle
         self.tiles = tiles_for(self.road.network, self.observation_type.spec)

@@ -1,0 +1,36 @@
+# @package _global_
+# Table 10 — event-prediction quality of the world model on held-out risky rollouts (only this part
+# of the evaluation runs). The full model is the paper's row; w/o semantic guidance is added because
+# the paper motivates the Eq. 4 fusion by more accurate event prediction. The full row reuses the
+# cached training of Table 1/4's full model; the other row reuses Table 4's w/o-guidance training.
+ablation:
+  name: events
+  table: 10
+  overrides: [eval.routes=0, eval.pdms.routes=0, eval.events.episodes=6]
+  rows:
+    full: []
+    no_guidance: [model.semantic_guidance=false]
+  labels: {full: "RaWMPC (Ours)", no_guidance: "w/o Semantic Guidance"}
+  default: full
+  metrics:
+    - collision_vehicle/accuracy
+    - collision_vehicle/recall
+    - collision_vehicle/precision
+    - collision_static/accuracy
+    - collision_static/recall
+    - collision_static/precision
+    - rule_violation/accuracy
+    - rule_violation/recall
+    - rule_violation/precision
+    - off_road/accuracy
+    - off_road/recall
+    - off_road/precision
+    - any_collision/accuracy
+    - any_collision/recall
+    - any_collision/precision
+  row: full
+hydra:
+  sweeper:
+    params:
+      ablation.row: full,no_guidance
+      seed: 0,1,2

@@ -1,0 +1,311 @@
+"""``python -m rawmpc_lit.report ablation=<name>``: an ablation's paper-style table.
+
+From the sweep's results store (``sweep_dir/results.sqlite``) it writes ``reports/<name>.md``,
+``.tex`` (booktabs through pandas' Styler: the best value bold, the delta to the default row
+beside each value) and ``.csv``, and ``reports/figures/<name>.png`` (each metric per row with its
+95% interval). Every value is the mean over seeds with a Student-t 95% interval over the seeds'
+means and ``n`` seeds (with one seed, the interval is over that seed's routes). The paper's number
+stands beside ours, and each claim of ``ablations/<name>.yaml`` gets a verdict decided by the
+interval of the difference (paired by seed): reproduced (above 0 for every comparison),
+contradicted (below 0 for one) or inconclusive.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import hydra
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import yaml
+from omegaconf import DictConfig
+from scipy import stats
+
+from rawmpc_lit import wandb_log
+from rawmpc_lit.eval import events
+from rawmpc_lit.eval.metrics import mean_ci
+from rawmpc_lit.eval.store import ResultStore
+from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
+
+log = logging.getLogger(__name__)
+
+ROUTE_COLUMNS: dict[str, tuple[str, float]] = {
+    "DS": ("driving_score", 1.0),
+    "SR": ("success", 100.0),
+    "Efficiency": ("efficiency", 1.0),
+    "Comfortness": ("comfortness", 1.0),
+    "RC": ("route_completion", 1.0),
+    "PDMS": ("pdms", 100.0),
+    "NC": ("nc", 100.0),
+    "DAC": ("dac", 100.0),
+    "EP": ("ep", 100.0),
+    "TTC": ("ttc", 100.0),
+    "C": ("c", 100.0),
+}
+"""Columns that are a mean over items (routes, PDMS states): store metric and scale (PDMS and
+its sub-scores in percent, as the paper prints them)."""
+EVENT_COLUMNS = {
+    f"{g}/{s}" for g in events.EVENT_GROUPS for s in ("accuracy", "recall", "precision")
+}
+"""Columns pooled over a seed's event episodes (``rawmpc_lit.eval.events``)."""
+
+
+def item_values(run: pd.DataFrame, column: str) -> np.ndarray:
+    """One run's per-item values of a mean-over-items column (NaN items dropped)."""
+    metric, scale = ROUTE_COLUMNS[column]
+    values = run.loc[run.metric == metric, "value"].to_numpy(dtype=float) * scale
+    return values[np.isfinite(values)]
+
+
+def seed_value(run: pd.DataFrame, column: str) -> float:
+    """One run's value of ``column``."""
+    if column in ROUTE_COLUMNS:
+        values = item_values(run, column)
+        return float(values.mean()) if len(values) else math.nan
+    if column in EVENT_COLUMNS:
+        wide = run.pivot_table(index=["scenario", "route_seed"], columns="metric", values="value")
+        if "kept" not in wide:
+            return math.nan
+        pooled = wide[wide["kept"] > 0].sum().to_dict()
+        return events.scores(pooled)[column]
+    raise ValueError(f"unknown metric column {column!r}")
+
+
+@dataclass
+class Cell:
+    mean: float
+    low: float
+    high: float
+    n: int
+    """Seeds (or, with one seed, items)."""
+
+
+def cell(runs: dict[int, pd.DataFrame], column: str) -> Cell:
+    """Mean over seeds with the interval over seeds (over items when there is one seed)."""
+    per_seed = np.array([seed_value(run, column) for run in runs.values()])
+    per_seed = per_seed[np.isfinite(per_seed)]
+    if len(per_seed) >= 2:
+        return Cell(*mean_ci(per_seed), len(per_seed))
+    if len(per_seed) == 1 and column in ROUTE_COLUMNS:
+        items = item_values(next(iter(runs.values())), column)
+        return Cell(*mean_ci(items), len(items))
+    return Cell(float(per_seed[0]) if len(per_seed) else math.nan, math.nan, math.nan, 1)
+
+
+def difference(
+    a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], column: str
+) -> tuple[float, float, float]:
+    """Mean of ``a - b`` and its 95% interval: paired over common seeds (>= 2), else Welch over
+    the items of the single seed."""
+    seeds = sorted(set(a) & set(b))
+    diffs = np.array([seed_value(a[s], column) - seed_value(b[s], column) for s in seeds])
+    diffs = diffs[np.isfinite(diffs)]
+    if len(diffs) >= 2:
+        return mean_ci(diffs)
+    if column in ROUTE_COLUMNS and len(a) == len(b) == 1:
+        x, y = (
+            item_values(next(iter(a.values())), column),
+            item_values(next(iter(b.values())), column),
+        )
+        if len(x) >= 2 and len(y) >= 2:
+            test = stats.ttest_ind(x, y, equal_var=False)
+            interval = test.confidence_interval(0.95)
+            return float(x.mean() - y.mean()), float(interval.low), float(interval.high)
+    mean = float(diffs[0]) if len(diffs) else math.nan
+    return mean, math.nan, math.nan
+
+
+def verdict(intervals: list[tuple[float, float, float]]) -> str:
+    if any(high < 0 for _, _, high in intervals):
+        return "contradicted"
+    if intervals and all(low > 0 for _, low, _ in intervals):
+        return "reproduced"
+    return "inconclusive"
+
+
+def load_runs(store: ResultStore, name: str) -> dict[str, dict[int, pd.DataFrame]]:
+    """Row -> seed -> that run's results (run ids ``<ablation>/<row>/seed<k>``)."""
+    frame = store.frame()
+    frame = frame[frame.run_id.str.startswith(f"{name}/")]
+    runs: dict[str, dict[int, pd.DataFrame]] = {}
+    for run_id, run in frame.groupby("run_id"):
+        _, row, seed = run_id.split("/")
+        runs.setdefault(row, {})[int(seed.removeprefix("seed"))] = run
+    return runs
+
+
+def spec_for(name: str) -> dict[str, Any]:
+    path = PROJECT_ROOT / "ablations" / f"{name}.yaml"
+    return yaml.safe_load(path.read_text()) if path.exists() else {"paper": {}, "claims": []}
+
+
+def build_table(ablation: DictConfig, runs: dict[str, dict[int, pd.DataFrame]]) -> pd.DataFrame:
+    """Long table: one row per (row, metric) with ours, the paper's and the delta to default."""
+    spec = spec_for(ablation.name)
+    labels = ablation.get("labels") or {}
+    records = []
+    for row in ablation.rows:
+        if row not in runs:
+            continue
+        for column in ablation.metrics:
+            ours = cell(runs[row], column)
+            default = cell(runs[ablation.default], column) if ablation.default in runs else None
+            records.append(
+                {
+                    "row": row,
+                    "label": labels.get(row, row),
+                    "metric": column,
+                    "mean": ours.mean,
+                    "low": ours.low,
+                    "high": ours.high,
+                    "n": ours.n,
+                    "seeds": len(runs[row]),
+                    "delta": ours.mean - default.mean if default else math.nan,
+                    "paper": (spec.get("paper") or {}).get(row, {}).get(column, math.nan),
+                }
+            )
+    return pd.DataFrame(records)
+
+
+def claim_verdicts(ablation: DictConfig, runs: dict[str, dict[int, pd.DataFrame]]) -> list[dict]:
+    out = []
+    for claim in spec_for(ablation.name).get("claims", []):
+        better, metric = claim["better"], claim["metric"]
+        if better not in runs or any(o not in runs for o in claim["than"]):
+            out.append({**claim, "verdict": "not run", "differences": []})
+            continue
+        diffs = [difference(runs[better], runs[other], metric) for other in claim["than"]]
+        out.append({**claim, "verdict": verdict(diffs), "differences": diffs})
+    return out
+
+
+def _fmt(value: float, digits: int) -> str:
+    return "–" if not np.isfinite(value) else f"{value:.{digits}f}"
+
+
+def wide_strings(table: pd.DataFrame, ablation: DictConfig, latex: bool) -> pd.DataFrame:
+    """Row x (metric, ours | paper) strings: mean ± half-interval (n), delta, best in bold."""
+    best = table.groupby("metric")["mean"].max()
+    out: dict[tuple[str, str], list[str]] = {}
+    rows = list(dict.fromkeys(table["label"]))
+    for column in ablation.metrics:
+        d = 3 if "/" in column else 1  # event scores are fractions, the rest percentages
+        part = table[table.metric == column].set_index("label")
+        ours, paper = [], []
+        for label in rows:
+            r = part.loc[label]
+            text = _fmt(r["mean"], d)
+            if np.isfinite(r["low"]):
+                text += f" ± {_fmt((r['high'] - r['low']) / 2, d)}"
+            if np.isfinite(r["mean"]) and r["mean"] == best[column]:
+                text = f"\\textbf{{{text}}}" if latex else f"**{text}**"
+            if np.isfinite(r["delta"]) and r["row"] != ablation.default:
+                text += f" ({r['delta']:+.{d}f})"
+            ours.append(text)
+            paper.append(_fmt(r["paper"], d))
+        out[(column, "ours")] = ours
+        out[(column, "paper")] = paper
+    frame = pd.DataFrame(out, index=rows)
+    frame.index.name = "row"
+    return frame
+
+
+def flat_columns(frame: pd.DataFrame) -> pd.DataFrame:
+    out = frame.copy()
+    out.columns = [f"{metric} ({source})" for metric, source in frame.columns]
+    return out
+
+
+def plot(table: pd.DataFrame, ablation: DictConfig, path: Path) -> Path:
+    metrics = list(ablation.metrics)
+    fig, axes = plt.subplots(1, len(metrics), figsize=(3.2 * len(metrics), 3.0), squeeze=False)
+    for ax, column in zip(axes[0], metrics, strict=True):
+        part = table[table.metric == column]
+        x = np.arange(len(part))
+        err = np.vstack([part["mean"] - part["low"], part["high"] - part["mean"]])
+        ax.errorbar(x, part["mean"], yerr=np.nan_to_num(err), fmt="o", capsize=4, label="ours")
+        if part["paper"].notna().any():
+            ax.plot(x, part["paper"], "x", color="crimson", label="paper")
+        ax.set_xticks(x, part["label"], rotation=30, fontsize=8)
+        ax.set_title(column, fontsize=9)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{ablation.name} (Table {ablation.get('table', '?')}): mean and 95% interval")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def markdown(table: pd.DataFrame, claims: list[dict], ablation: DictConfig) -> str:
+    spec = spec_for(ablation.name)
+    seeds = sorted(set(table["seeds"])) if len(table) else []
+    lines = [
+        f"# {spec.get('title', ablation.name)} (paper Table {ablation.get('table', '?')})",
+        "",
+        f"Ours: mean ± half of the 95% interval over seeds ({', '.join(map(str, seeds))} seeds per"
+        " row; with one seed, over its routes), the delta to the default row"
+        f" `{ablation.default}` in brackets, the best value bold. Paper: "
+        f"{spec.get('paper_setting', 'the paper')}.",
+        "",
+        flat_columns(wide_strings(table, ablation, latex=False)).to_markdown(),
+        "",
+        "## Claims",
+        "",
+    ]
+    for claim in claims:
+        diffs = "; ".join(
+            f"vs {o}: {m:+.2f} [{lo:.2f}, {hi:.2f}]"
+            for o, (m, lo, hi) in zip(claim["than"], claim["differences"], strict=False)
+        )
+        lines.append(f"- **{claim['verdict']}** — {claim['claim']} ({claim['metric']}; {diffs})")
+    if spec.get("notes"):
+        lines += ["", "## Notes", "", spec["notes"]]
+    return "\n".join(lines) + "\n"
+
+
+def write_report(cfg: DictConfig) -> dict[str, Path]:
+    """Write the ablation's .md, .tex, .csv and figure; return their paths."""
+    ablation = cfg.ablation
+    store_path = Path(cfg.results)
+    if not store_path.exists():
+        raise FileNotFoundError(f"no results at {store_path}: run python -m rawmpc_lit.sweep first")
+    runs = load_runs(ResultStore(store_path), ablation.name)
+    if not runs:
+        raise ValueError(f"{store_path} holds no run of ablation {ablation.name!r}")
+    table = build_table(ablation, runs)
+    claims = claim_verdicts(ablation, runs)
+    out = Path(cfg.report.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {
+        "md": out / f"{ablation.name}.md",
+        "tex": out / f"{ablation.name}.tex",
+        "csv": out / f"{ablation.name}.csv",
+        "figure": plot(table, ablation, out / "figures" / f"{ablation.name}.png"),
+    }
+    paths["md"].write_text(markdown(table, claims, ablation))
+    wide = wide_strings(table, ablation, latex=True).rename_axis(index=None)
+    caption = f"{ablation.name}: mean ± half of the 95\\% interval (delta to the default)"
+    latex = wide.style.to_latex(hrules=True, multicol_align="c", caption=caption)
+    paths["tex"].write_text(latex.replace("±", "$\\pm$").replace("ε", "$\\varepsilon$"))
+    table.to_csv(paths["csv"], index=False)
+    wandb_log.log_report(cfg, table, claims, paths["figure"])
+    log.info("report: %s", ", ".join(str(p) for p in paths.values()))
+    return paths
+
+
+@hydra.main(config_path=str(CONFIG_DIR), config_name="report", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    write_report(cfg)
+
+
+if __name__ == "__main__":
+    main()

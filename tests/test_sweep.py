@@ -1,0 +1,224 @@
+"""Ablation configs and specs, the sweep end to end (and resumed), reports, Optuna, W&B."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pandas as pd
+import pytest
+import yaml
+from hydra import compose, initialize_config_dir
+from scipy import stats
+
+from rawmpc_lit import report
+from rawmpc_lit.eval.store import ResultStore, RouteKey
+from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
+from rawmpc_lit.sweep import row_overrides
+
+ABLATIONS = sorted(p.stem for p in (CONFIG_DIR / "ablation").glob("*.yaml"))
+PAPER_TABLES = {"main", "pdms", "shift", "framework", "sampling", "supervision", "horizon"}
+
+
+def sweep_cfg(*overrides: str):
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose(config_name="sweep", overrides=list(overrides))
+
+
+def test_there_is_an_ablation_per_paper_table() -> None:
+    assert PAPER_TABLES | {"warmup", "control", "events"} <= set(ABLATIONS)
+
+
+@pytest.mark.parametrize("name", ABLATIONS)
+def test_every_row_of_every_ablation_composes(name) -> None:
+    cfg = sweep_cfg(f"ablation={name}")
+    a = cfg.ablation
+    swept = str(cfg.hydra.sweeper.params["ablation.row"]).split(",") if "hydra" in cfg else None
+    raw = yaml.safe_load((CONFIG_DIR / "ablation" / f"{name}.yaml").read_text())
+    assert raw["hydra"]["sweeper"]["params"]["ablation.row"].split(",") == list(a.rows)
+    assert swept is None or swept == list(a.rows)
+    assert a.default in a.rows and set(a.metrics) <= set(report.ROUTE_COLUMNS) | (
+        report.EVENT_COLUMNS
+    )
+    for row in a.rows:
+        row_cfg = sweep_cfg(f"ablation={name}", f"ablation.row={row}", *row_overrides(cfg, row))
+        assert row_cfg.run_id == f"{name}/{row}/seed0"
+
+
+@pytest.mark.parametrize("name", ABLATIONS)
+def test_every_spec_names_real_rows_and_metrics(name) -> None:
+    a = sweep_cfg(f"ablation={name}").ablation
+    spec = yaml.safe_load((PROJECT_ROOT / "ablations" / f"{name}.yaml").read_text())
+    assert spec["table"] == a.table and spec["claims"]
+    for row, values in spec["paper"].items():
+        assert row in a.rows and set(values) <= set(a.metrics), row
+    for claim in spec["claims"]:
+        assert claim["metric"] in a.metrics
+        assert claim["better"] in a.rows and set(claim["than"]) <= set(a.rows)
+
+
+def test_verdicts_follow_the_intervals() -> None:
+    assert report.verdict([(1.0, 0.2, 1.8), (0.5, 0.1, 0.9)]) == "reproduced"
+    assert report.verdict([(1.0, 0.2, 1.8), (-0.5, -0.9, -0.1)]) == "contradicted"
+    assert report.verdict([(1.0, -0.2, 2.2)]) == "inconclusive"
+
+
+def fake_runs(values: dict[str, list[list[float]]]) -> dict[str, dict[int, pd.DataFrame]]:
+    """Row -> seed -> a run whose routes have the given driving scores."""
+    runs: dict[str, dict[int, pd.DataFrame]] = {}
+    for row, seeds in values.items():
+        for seed, scores in enumerate(seeds):
+            runs.setdefault(row, {})[seed] = pd.DataFrame(
+                {
+                    "scenario": "highway",
+                    "route_seed": range(len(scores)),
+                    "metric": "driving_score",
+                    "value": scores,
+                }
+            )
+    return runs
+
+
+def test_cells_average_over_seeds_and_pair_differences_by_seed() -> None:
+    runs = fake_runs({"a": [[80, 90], [60, 70], [70, 80]], "b": [[70, 80], [50, 60], [60, 70]]})
+    c = report.cell(runs["a"], "DS")
+    low, high = stats.t.interval(0.95, 2, loc=75, scale=stats.sem([85, 65, 75]))
+    assert (
+        (c.mean, c.n) == (75, 3) and c.low == pytest.approx(low) and c.high == pytest.approx(high)
+    )
+    mean, low, high = report.difference(runs["a"], runs["b"], "DS")
+    assert mean == pytest.approx(10) and low == high == pytest.approx(10)  # the same gain each seed
+    single = report.cell(fake_runs({"a": [[80, 90, 100]]})["a"], "DS")
+    assert single.n == 3 and single.low < 90 < single.high  # one seed: over its routes
+
+
+def run_sweep(tmp_path: Path, *overrides: str, wait: bool = True) -> subprocess.Popen:
+    command = [
+        sys.executable,
+        "-m",
+        "rawmpc_lit.sweep",
+        "scale=smoke",
+        f"sweep_dir={tmp_path / 'sweep'}",
+        f"report.out_dir={tmp_path / 'reports'}",
+        *overrides,
+    ]
+    env = {**os.environ, "PYTHONPATH": str(PROJECT_ROOT)}
+    process = subprocess.Popen(
+        command,
+        cwd=tmp_path,
+        env=env,
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    if wait:
+        _, err = process.communicate(timeout=900)
+        assert process.returncode == 0, err[-3000:]
+    return process
+
+
+@pytest.mark.slow
+def test_smoke_sweep_of_an_ablation_ends_in_a_report_of_real_numbers(tmp_path) -> None:
+    run_sweep(tmp_path, "ablation=horizon", "ablation.row=h1,h5", "seed=0")  # joblib, 2 jobs
+    reports = tmp_path / "reports"
+    table = pd.read_csv(reports / "horizon.csv")
+    assert set(table.row) == {"h1", "h5"} and set(table.metric) == {"DS", "SR"}
+    assert np.isfinite(table["mean"]).all() and (table["paper"] > 0).all()
+    text = (reports / "horizon.md").read_text()
+    assert "H=1" in text and "## Claims" in text
+    assert "\\toprule" in (reports / "horizon.tex").read_text()
+    assert (reports / "figures" / "horizon.png").stat().st_size > 5_000
+
+
+@pytest.mark.slow
+def test_a_killed_sweep_reruns_only_what_is_missing(tmp_path) -> None:
+    args = ["ablation=horizon", "ablation.row=h1,h5,h10", "seed=0", "hydra/launcher=basic"]
+    process = run_sweep(tmp_path, *args, wait=False)
+    store_path = tmp_path / "sweep" / "results.sqlite"
+    try:
+        deadline = time.time() + 300
+        while time.time() < deadline and process.poll() is None:
+            if store_path.exists() and len(ResultStore(store_path).frame().run_id.unique()) >= 1:
+                break
+            time.sleep(0.5)
+        else:
+            pytest.fail("no run finished in time")
+        os.killpg(process.pid, signal.SIGKILL)
+    finally:
+        process.wait()
+    before = ResultStore(store_path).frame()
+    cache = Path(os.environ["RAWMPC_CACHE"])
+    stamps = {p: p.stat().st_mtime_ns for p in cache.glob("*/*/done.json")}
+    run_sweep(tmp_path, *args)
+    after = ResultStore(store_path).frame()
+    assert sorted(after.run_id.unique()) == [f"horizon/{r}/seed0" for r in ("h1", "h10", "h5")]
+    assert not after.duplicated(["run_id", "scenario", "route_seed", "metric"]).any()
+    kept = after.merge(before, on=["run_id", "scenario", "route_seed", "metric"])
+    assert len(kept) == len(before) and (kept.value_x == kept.value_y).all()  # nothing redone
+    assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())  # no stage retrained
+    assert after.groupby("run_id").size().nunique() == 1  # every run complete
+
+
+def test_latex_table_compiles_with_a_tex_engine(tmp_path) -> None:
+    engine = shutil.which("pdflatex") or shutil.which("tectonic")
+    if engine is None:
+        pytest.skip("no TeX engine (pdflatex or tectonic) installed")
+    runs = fake_runs({"h10": [[80, 90], [70, 75]], "h1": [[50, 60], [40, 45]]})
+    cfg = sweep_cfg("ablation=horizon")
+    table = report.build_table(cfg.ablation, runs)
+    body = report.wide_strings(table, cfg.ablation, latex=True).rename_axis(index=None)
+    tex = body.style.to_latex(hrules=True, multicol_align="c").replace("±", "$\\pm$")
+    doc = tmp_path / "t.tex"
+    doc.write_text(
+        "\\documentclass{article}\\usepackage{booktabs}\\begin{document}" + tex + "\\end{document}"
+    )
+    args = (
+        [engine, "-interaction=nonstopmode", doc.name]
+        if "pdflatex" in engine
+        else [engine, doc.name]
+    )
+    result = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout[-2000:]
+
+
+@pytest.mark.slow
+def test_optuna_search_runs_three_trials_and_resumes(tmp_path) -> None:
+    common = ["hparams_search=interaction", "scale=smoke", f"sweep_dir={tmp_path / 'search'}"]
+    command = [sys.executable, "-m", "rawmpc_lit.sweep", *common]
+    env = {**os.environ, "PYTHONPATH": str(PROJECT_ROOT)}
+    for trials in (2, 3):
+        subprocess.run(
+            [*command, f"hparams_search.n_trials={trials}"],
+            cwd=tmp_path,
+            env=env,
+            check=True,
+            capture_output=True,
+        )
+        storage = f"sqlite:///{tmp_path / 'search' / 'optuna.db'}"
+        study = optuna.load_study(study_name="interaction", storage=storage)
+        done = [t for t in study.trials if t.state.is_finished()]
+        assert len(done) == trials
+        if trials == 2:
+            first = [t.params for t in done]
+    assert [t.params for t in done[:2]] == first  # resumed, not restarted
+
+
+@pytest.mark.slow
+def test_wandb_offline_logs_the_report(tmp_path, monkeypatch) -> None:
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    cfg = sweep_cfg("ablation=horizon", "logger=wandb", f"wandb.dir={tmp_path / 'wandb'}")
+    store = ResultStore(tmp_path / "r.sqlite")
+    for row, seed, ds in (("h10", 0, 80.0), ("h1", 0, 50.0)):
+        key = RouteKey(f"horizon/{row}/seed{seed}", "rawmpc", "x", "highway", 10_000)
+        store.add(key, {"driving_score": ds, "success": 1.0})
+    cfg.results, cfg.report.out_dir = str(tmp_path / "r.sqlite"), str(tmp_path / "reports")
+    report.write_report(cfg)
+    assert list((tmp_path / "wandb" / "wandb").glob("offline-run-*"))
