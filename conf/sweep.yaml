@@ -20,6 +20,7 @@ train:
   workers: 1
 report:
   out_dir: reports
+threads: 1                # torch threads per job (the launcher runs one job per core)
 
 hydra:
   mode: MULTIRUN

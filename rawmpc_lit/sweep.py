@@ -17,6 +17,7 @@ import logging
 from typing import Any
 
 import hydra
+import torch
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
@@ -48,6 +49,7 @@ def compose_sweep(overrides: list[str]) -> DictConfig:
 def job(cfg: DictConfig, overrides: list[str]) -> float:
     """Train and evaluate one row x seed (the command's overrides, then the row's); returns its
     mean driving score."""
+    torch.set_num_threads(cfg.threads)
     row_cfg = compose_sweep([*overrides, *row_overrides(cfg, cfg.ablation.row)])
     summary = evaluate(row_cfg)
     return float(summary.iloc[0].get("DS/mean", float("nan")))

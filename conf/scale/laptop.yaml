@@ -8,12 +8,12 @@ model:
   ff_mult: 2
   seg_key_dim: 16
 train:
-  budget: 3000
-  epochs: 10
-  steps_per_epoch: 60
-  batch_size: 16
+  budget: 2000          # sized so that an ablation (12 runs: 4 rows x 3 seeds) fits an hour
+  epochs: 8
+  steps_per_epoch: 30
+  batch_size: 12
 proposer:
-  steps: 150            # each step ranks 50 candidates x batch with the world model
+  steps: 60             # each step ranks 50 candidates x batch with the world model
   batch_size: 8
 eval:
   routes: 3             # x 8 scenarios per agent
