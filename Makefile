@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 ENV ?= highway
 PYTHON ?= python3
 
-.PHONY: install run test test-fast bench lint demo-all clean
+.PHONY: install run test test-fast bench lint demo demo-all clean
 
 $(VENV)/.installed: pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -14,8 +14,12 @@ $(VENV)/.installed: pyproject.toml constraints.txt
 
 install: $(VENV)/.installed
 
-## The main job (until the sweep lands): the IDM/MOBIL expert drives a scenario, figures in reports/figures/.
+## The main job: the horizon ablation (Table 7) at scale=laptop -> reports/horizon.{md,tex,csv}.
 run: install
+	$(PY) -m rawmpc_lit.sweep ablation=horizon
+
+## The IDM/MOBIL expert drives a scenario: BEV strip and GIF in reports/figures/.
+demo: install
 	$(PY) -m rawmpc_lit.demo env=$(ENV)
 
 ## The whole test suite, slow end-to-end tests included.
