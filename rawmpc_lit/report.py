@@ -251,7 +251,7 @@ def markdown(table: pd.DataFrame, claims: list[dict], ablation: DictConfig) -> s
     lines = [
         f"# {spec.get('title', ablation.name)} (paper Table {ablation.get('table', '?')})",
         "",
-        f"Ours: mean ± half of the 95% interval over seeds ({', '.join(map(str, seeds))} seeds per"
+        f"Ours: mean ± half of the 95% interval over seeds ({'/'.join(map(str, seeds))} per"
         " row; with one seed, over its routes), the delta to the default row"
         f" `{ablation.default}` in brackets, the best value bold. Paper: "
         f"{spec.get('paper_setting', 'the paper')}.",
