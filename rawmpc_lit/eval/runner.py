@@ -119,8 +119,10 @@ def tasks(cfg: DictConfig, store: ResultStore, with_events: bool) -> list[Task]:
 _WORKER: dict[str, Any] = {}
 
 
-def init_worker(cfg: dict, run_dir: str | None) -> None:
-    torch.set_num_threads(1)
+def init_worker(cfg: dict, run_dir: str | None, threads: int | None = None) -> None:
+    """Set up this process to run tasks (``threads``: torch threads, in a worker process)."""
+    if threads is not None:
+        torch.set_num_threads(threads)
     _WORKER.update(cfg=OmegaConf.create(cfg), run_dir=None if run_dir is None else Path(run_dir))
 
 
@@ -191,13 +193,14 @@ def execute(
     resolved = OmegaConf.to_container(cfg, resolve=True)
     workers = min(workers or default_workers(), max(len(todo), 1))
     args = (resolved, None if run_dir is None else str(run_dir))
-    if workers == 1:
+    if workers == 1:  # in this process: its torch threads stay as they are
         init_worker(*args)
         yield from map(run_task, todo)
         return
     context = multiprocessing.get_context("spawn")
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    with ProcessPoolExecutor(workers, context, initializer=init_worker, initargs=args) as pool:
+    initargs = (*args, 1)  # one torch thread per worker process
+    with ProcessPoolExecutor(workers, context, initializer=init_worker, initargs=initargs) as pool:
         for future in as_completed([pool.submit(run_task, task) for task in todo]):
             yield future.result()
 
