@@ -33,42 +33,21 @@ from rawmpc_lit import wandb_log
 from rawmpc_lit.eval import events
 from rawmpc_lit.eval.metrics import mean_ci
 from rawmpc_lit.eval.store import ResultStore
+from rawmpc_lit.eval.table import COLUMNS, column_values
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
 
 log = logging.getLogger(__name__)
 
-ROUTE_COLUMNS: dict[str, tuple[str, float]] = {
-    "DS": ("driving_score", 1.0),
-    "SR": ("success", 100.0),
-    "Efficiency": ("efficiency", 1.0),
-    "Comfortness": ("comfortness", 1.0),
-    "RC": ("route_completion", 1.0),
-    "PDMS": ("pdms", 100.0),
-    "NC": ("nc", 100.0),
-    "DAC": ("dac", 100.0),
-    "EP": ("ep", 100.0),
-    "TTC": ("ttc", 100.0),
-    "C": ("c", 100.0),
-}
-"""Columns that are a mean over items (routes, PDMS states): store metric and scale (PDMS and
-its sub-scores in percent, as the paper prints them)."""
 EVENT_COLUMNS = {
     f"{g}/{s}" for g in events.EVENT_GROUPS for s in ("accuracy", "recall", "precision")
 }
 """Columns pooled over a seed's event episodes (``rawmpc_lit.eval.events``)."""
 
 
-def item_values(run: pd.DataFrame, column: str) -> np.ndarray:
-    """One run's per-item values of a mean-over-items column (NaN items dropped)."""
-    metric, scale = ROUTE_COLUMNS[column]
-    values = run.loc[run.metric == metric, "value"].to_numpy(dtype=float) * scale
-    return values[np.isfinite(values)]
-
-
 def seed_value(run: pd.DataFrame, column: str) -> float:
     """One run's value of ``column``."""
-    if column in ROUTE_COLUMNS:
-        values = item_values(run, column)
+    if column in COLUMNS:
+        values = column_values(run, column)
         return float(values.mean()) if len(values) else math.nan
     if column in EVENT_COLUMNS:
         wide = run.pivot_table(index=["scenario", "route_seed"], columns="metric", values="value")
@@ -77,6 +56,11 @@ def seed_value(run: pd.DataFrame, column: str) -> float:
         pooled = wide[wide["kept"] > 0].sum().to_dict()
         return events.scores(pooled)[column]
     raise ValueError(f"unknown metric column {column!r}")
+
+
+def bounds(column: str) -> tuple[float, float]:
+    """Where a column's values (and so its interval) can lie: event scores are fractions."""
+    return COLUMNS[column][2] if column in COLUMNS else (0.0, 1.0)
 
 
 @dataclass
@@ -93,10 +77,10 @@ def cell(runs: dict[int, pd.DataFrame], column: str) -> Cell:
     per_seed = np.array([seed_value(run, column) for run in runs.values()])
     per_seed = per_seed[np.isfinite(per_seed)]
     if len(per_seed) >= 2:
-        return Cell(*mean_ci(per_seed), len(per_seed))
-    if len(per_seed) == 1 and column in ROUTE_COLUMNS:
-        items = item_values(next(iter(runs.values())), column)
-        return Cell(*mean_ci(items), len(items))
+        return Cell(*mean_ci(per_seed, bounds=bounds(column)), len(per_seed))
+    if len(per_seed) == 1 and column in COLUMNS:
+        items = column_values(next(iter(runs.values())), column)
+        return Cell(*mean_ci(items, bounds=bounds(column)), len(items))
     return Cell(float(per_seed[0]) if len(per_seed) else math.nan, math.nan, math.nan, 1)
 
 
@@ -110,10 +94,10 @@ def difference(
     diffs = diffs[np.isfinite(diffs)]
     if len(diffs) >= 2:
         return mean_ci(diffs)
-    if column in ROUTE_COLUMNS and len(a) == len(b) == 1:
+    if column in COLUMNS and len(a) == len(b) == 1:
         x, y = (
-            item_values(next(iter(a.values())), column),
-            item_values(next(iter(b.values())), column),
+            column_values(next(iter(a.values())), column),
+            column_values(next(iter(b.values())), column),
         )
         if len(x) >= 2 and len(y) >= 2:
             test = stats.ttest_ind(x, y, equal_var=False)

@@ -44,7 +44,7 @@ def test_every_row_of_every_ablation_composes(name) -> None:
     raw = yaml.safe_load((CONFIG_DIR / "ablation" / f"{name}.yaml").read_text())
     assert raw["hydra"]["sweeper"]["params"]["ablation.row"].split(",") == list(a.rows)
     assert swept is None or swept == list(a.rows)
-    assert a.default in a.rows and set(a.metrics) <= set(report.ROUTE_COLUMNS) | (
+    assert a.default in a.rows and set(a.metrics) <= set(report.COLUMNS) | (
         report.EVENT_COLUMNS
     )
     for row in a.rows:

@@ -15,6 +15,7 @@ the missing tasks gets the same numbers as an uninterrupted one.
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import os
 from collections.abc import Iterator, Mapping
@@ -134,22 +135,25 @@ def build_agent(cfg: DictConfig, run_dir: Path | None, seed: int) -> Agent:
 
 
 @cache
-def _env(scenario: str, agent_config: tuple, expert: bool) -> Any:
-    cfg = _WORKER["cfg"]
+def _make_env(env_id: str, config_json: str) -> Any:
+    return make_env(env_id, json.loads(config_json))
+
+
+def scenario_env(cfg: DictConfig, scenario: str, agent_config: Mapping, expert: bool) -> Any:
+    """The scenario as this evaluation runs it (made once per process and configuration)."""
     node = scenario_config(cfg, scenario)
-    config = {**node["config"], **dict(agent_config), "record_frames": True}
+    config = {**node["config"], **agent_config, "record_frames": True}
     if expert:
         config["expert_in_info"] = True
-    return make_env(node["id"], config)
+    return _make_env(node["id"], json.dumps(config, sort_keys=True))
 
 
 def run_task(task: Task) -> tuple[Task, dict[str, float], dict[str, float] | None]:
     """Run one task in this worker; returns its metrics (and a new PDMS reference, if any)."""
     cfg, run_dir = _WORKER["cfg"], _WORKER["run_dir"]
     agent = build_agent(cfg, run_dir, task.seed)
-    env_config = tuple(sorted(agent.env_config.items()))
     if task.kind == "route":
-        env = _env(task.scenario, env_config, False)
+        env = scenario_env(cfg, task.scenario, agent.env_config, expert=False)
         trajectory = drive_route(agent, env, task.seed)
         if cfg.eval.trajectories:
             out = Path(cfg.eval.out_dir) / "trajectories" / f"{task.scenario}_{task.seed}.npz"
@@ -161,7 +165,7 @@ def run_task(task: Task) -> tuple[Task, dict[str, float], dict[str, float] | Non
         )
     if task.kind == "pdms":
         p = cfg.eval.pdms
-        env = _env(task.scenario, env_config, True)
+        env = scenario_env(cfg, task.scenario, agent.env_config, expert=True)
         state = pdms.log_state(env, task.seed, p.start, cfg.model.history, p.steps)
         if state is None:  # the logged route ended before the window: nothing to score
             return task, {"pdms": float("nan")}, None
@@ -179,7 +183,7 @@ def run_task(task: Task) -> tuple[Task, dict[str, float], dict[str, float] | Non
             new_reference = {"reference_progress_m": reference}
         return task, pdms.pdms_scores(pdms.rollout(agent, state, p.steps), reference), new_reference
     if task.kind == "events":
-        env = _env(task.scenario, (), False)
+        env = scenario_env(cfg, task.scenario, {}, expert=False)
         horizon = cfg.planner.horizon
         return task, events.event_episode(agent.world_model, env, task.seed, horizon), None
     raise ValueError(f"unknown task kind {task.kind!r}")

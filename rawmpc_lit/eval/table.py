@@ -1,7 +1,7 @@
 """Benchmark tables from the results store: mean and 95% interval per evaluated run.
 
 ``python -m rawmpc_lit.eval.table [--results PATH] [--agents a b ...]`` prints the Markdown table
-of DS / SR / Efficiency / Comfortness (and RC, PDMS) of every run in the store.
+of DS / SR / Efficiency / Comfortness (and RC, PDMS in percent) of every run in the store.
 """
 
 from __future__ import annotations
@@ -17,18 +17,35 @@ from rawmpc_lit.eval import events
 from rawmpc_lit.eval.metrics import mean_ci, wilson
 from rawmpc_lit.eval.store import ResultStore
 
-BOUNDED = {
-    "DS": ("driving_score", (0.0, 100.0)),
-    "RC": ("route_completion", (0.0, 100.0)),
-    "Efficiency": ("efficiency", (0.0, np.inf)),
-    "Comfortness": ("comfortness", (0.0, 100.0)),
-    "PDMS": ("pdms", (0.0, 1.0)),
+PERCENT = (0.0, 100.0)
+COLUMNS: dict[str, tuple[str, float, tuple[float, float]]] = {
+    "DS": ("driving_score", 1.0, PERCENT),
+    "SR": ("success", 100.0, PERCENT),
+    "Efficiency": ("efficiency", 1.0, (0.0, np.inf)),
+    "Comfortness": ("comfortness", 1.0, PERCENT),
+    "RC": ("route_completion", 1.0, PERCENT),
+    "PDMS": ("pdms", 100.0, PERCENT),
+    "NC": ("nc", 100.0, PERCENT),
+    "DAC": ("dac", 100.0, PERCENT),
+    "EP": ("ep", 100.0, PERCENT),
+    "TTC": ("ttc", 100.0, PERCENT),
+    "C": ("c", 100.0, PERCENT),
 }
+"""Table columns that are a mean over items (routes, PDMS states): the store's metric, the
+scale it is shown at (PDMS and its sub-scores in percent, as the paper prints them) and the
+bounds its interval is clipped to."""
 
 
-def interval(values: np.ndarray, bounds: tuple[float, float]) -> dict[str, float]:
-    values = values[np.isfinite(values)]
-    mean, low, high = mean_ci(values, bounds=bounds)
+def column_values(run: pd.DataFrame, column: str) -> np.ndarray:
+    """One run's finite per-item values of a ``COLUMNS`` column, scaled."""
+    metric, scale, _ = COLUMNS[column]
+    values = run.loc[run.metric == metric, "value"].to_numpy(dtype=float) * scale
+    return values[np.isfinite(values)]
+
+
+def interval(values: np.ndarray, column: str) -> dict[str, float]:
+    """Mean and 95% Student-t interval (clipped to the column's bounds) and n."""
+    mean, low, high = mean_ci(values, bounds=COLUMNS[column][2])
     return {"mean": mean, "low": low, "high": high, "n": len(values)}
 
 
@@ -38,15 +55,15 @@ def summarize(frame: pd.DataFrame) -> pd.DataFrame:
     for (run_id, agent, key), run in frame.groupby(["run_id", "agent", "config_hash"]):
         wide = run.pivot_table(index=["scenario", "route_seed"], columns="metric", values="value")
         row: dict[str, object] = {"run_id": run_id, "agent": agent, "config_hash": key}
-        for column, (metric, bounds) in BOUNDED.items():
-            if metric in wide:
-                for stat, value in interval(wide[metric].to_numpy(), bounds).items():
+        for column in COLUMNS:
+            values = column_values(run, column)
+            if len(values):
+                for stat, value in interval(values, column).items():
                     row[f"{column}/{stat}"] = value
-        if "success" in wide:
+        if "success" in wide:  # a share: Wilson's interval rather than Student's
             success = wide["success"].dropna().to_numpy()
             low, high = wilson(int(success.sum()), len(success))
-            row.update({"SR/mean": 100 * success.mean(), "SR/low": 100 * low})
-            row.update({"SR/high": 100 * high, "SR/n": len(success)})
+            row.update({"SR/low": 100 * low, "SR/high": 100 * high})
         if "kept" in wide:
             kept = wide[wide["kept"] > 0].sum()
             row.update({f"events/{k}": v for k, v in events.scores(kept.to_dict()).items()})
@@ -69,15 +86,12 @@ def markdown(
     summary: pd.DataFrame,
     columns: tuple[str, ...] = ("DS", "SR", "Efficiency", "Comfortness", "RC", "PDMS"),
 ) -> str:
-    """The benchmark table: mean [95% interval] per metric; n = routes (states for PDMS)."""
+    """The benchmark table: mean [95% interval] per metric; routes = n of DS (PDMS: states)."""
     table = pd.DataFrame(
         {
             "agent": summary["agent"],
             "routes": summary.get("DS/n", pd.Series(dtype=float)).fillna(0).astype(int),
-            **{
-                c: [cell(r, c, 3 if c == "PDMS" else 1) for _, r in summary.iterrows()]
-                for c in columns
-            },
+            **{c: [cell(r, c) for _, r in summary.iterrows()] for c in columns},
         }
     )
     return table.to_markdown(index=False)
