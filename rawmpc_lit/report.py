@@ -3,11 +3,12 @@
 From the sweep's results store (``sweep_dir/results.sqlite``) it writes ``reports/<name>.md``,
 ``.tex`` (booktabs through pandas' Styler: the best value bold, the delta to the default row
 beside each value) and ``.csv``, and ``reports/figures/<name>.png`` (each metric per row with its
-95% interval). Every value is the mean over seeds with a Student-t 95% interval over the seeds'
-means and ``n`` seeds (with one seed, the interval is over that seed's routes). The paper's number
-stands beside ours, and each claim of ``ablations/<name>.yaml`` gets a verdict decided by the
-interval of the difference (paired by seed): reproduced (above 0 for every comparison),
-contradicted (below 0 for one) or inconclusive.
+95% interval). Every value is the mean over seeds with the Student-t 95% interval over the
+seeds' means (clipped to the metric's range) and ``n`` seeds (with one seed, the interval is over
+that seed's routes). The paper's number stands beside ours, and each claim of
+``ablations/<name>.yaml`` gets a verdict decided by the interval of the difference (paired by
+seed): reproduced (above 0 for every comparison), contradicted (below 0 for one) or
+inconclusive.
 """
 
 from __future__ import annotations
@@ -176,7 +177,7 @@ def _fmt(value: float, digits: int) -> str:
 
 
 def wide_strings(table: pd.DataFrame, ablation: DictConfig, latex: bool) -> pd.DataFrame:
-    """Row x (metric, ours | paper) strings: mean ± half-interval (n), delta, best in bold."""
+    """Row x (metric, ours | paper) strings: mean [95% interval], delta, best in bold."""
     best = table.groupby("metric")["mean"].max()
     out: dict[tuple[str, str], list[str]] = {}
     rows = list(dict.fromkeys(table["label"]))
@@ -188,7 +189,7 @@ def wide_strings(table: pd.DataFrame, ablation: DictConfig, latex: bool) -> pd.D
             r = part.loc[label]
             text = _fmt(r["mean"], d)
             if np.isfinite(r["low"]):
-                text += f" ± {_fmt((r['high'] - r['low']) / 2, d)}"
+                text += f" [{_fmt(r['low'], d)}, {_fmt(r['high'], d)}]"
             if np.isfinite(r["mean"]) and r["mean"] == best[column]:
                 text = f"\\textbf{{{text}}}" if latex else f"**{text}**"
             if np.isfinite(r["delta"]) and r["row"] != ablation.default:
@@ -235,8 +236,8 @@ def markdown(table: pd.DataFrame, claims: list[dict], ablation: DictConfig) -> s
     lines = [
         f"# {spec.get('title', ablation.name)} (paper Table {ablation.get('table', '?')})",
         "",
-        f"Ours: mean ± half of the 95% interval over seeds ({'/'.join(map(str, seeds))} per"
-        " row; with one seed, over its routes), the delta to the default row"
+        f"Ours: mean [95% interval] over seeds ({'/'.join(map(str, seeds))} per row; with one"
+        " seed, over its routes), the delta to the default row"
         f" `{ablation.default}` in brackets, the best value bold. Paper: "
         f"{spec.get('paper_setting', 'the paper')}.",
         "",
@@ -277,9 +278,9 @@ def write_report(cfg: DictConfig) -> dict[str, Path]:
     }
     paths["md"].write_text(markdown(table, claims, ablation))
     wide = wide_strings(table, ablation, latex=True).rename_axis(index=None)
-    caption = f"{ablation.name}: mean ± half of the 95\\% interval (delta to the default)"
+    caption = f"{ablation.name}: mean [95\\% interval] (delta to the default)"
     latex = wide.style.to_latex(hrules=True, multicol_align="c", caption=caption)
-    paths["tex"].write_text(latex.replace("±", "$\\pm$").replace("ε", "$\\varepsilon$"))
+    paths["tex"].write_text(latex.replace("ε", "$\\varepsilon$"))
     table.to_csv(paths["csv"], index=False)
     wandb_log.log_report(cfg, table, claims, paths["figure"])
     log.info("report: %s", ", ".join(str(p) for p in paths.values()))

@@ -44,9 +44,7 @@ def test_every_row_of_every_ablation_composes(name) -> None:
     raw = yaml.safe_load((CONFIG_DIR / "ablation" / f"{name}.yaml").read_text())
     assert raw["hydra"]["sweeper"]["params"]["ablation.row"].split(",") == list(a.rows)
     assert swept is None or swept == list(a.rows)
-    assert a.default in a.rows and set(a.metrics) <= set(report.COLUMNS) | (
-        report.EVENT_COLUMNS
-    )
+    assert a.default in a.rows and set(a.metrics) <= set(report.COLUMNS) | (report.EVENT_COLUMNS)
     for row in a.rows:
         row_cfg = sweep_cfg(f"ablation={name}", f"ablation.row={row}", *row_overrides(cfg, row))
         assert row_cfg.run_id == f"{name}/{row}/seed0"
@@ -175,7 +173,7 @@ def test_latex_table_compiles_with_a_tex_engine(tmp_path) -> None:
     cfg = sweep_cfg("ablation=horizon")
     table = report.build_table(cfg.ablation, runs)
     body = report.wide_strings(table, cfg.ablation, latex=True).rename_axis(index=None)
-    tex = body.style.to_latex(hrules=True, multicol_align="c").replace("±", "$\\pm$")
+    tex = body.style.to_latex(hrules=True, multicol_align="c")
     doc = tmp_path / "t.tex"
     doc.write_text(
         "\\documentclass{article}\\usepackage{booktabs}\\begin{document}" + tex + "\\end{document}"
