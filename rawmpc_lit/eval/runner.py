@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import multiprocessing
-import os
 from collections.abc import Iterator, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -202,7 +201,6 @@ def execute(
         yield from map(run_task, todo)
         return
     context = multiprocessing.get_context("spawn")
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     initargs = (*args, 1)  # one torch thread per worker process
     with ProcessPoolExecutor(workers, context, initializer=init_worker, initargs=initargs) as pool:
         for future in as_completed([pool.submit(run_task, task) for task in todo]):
