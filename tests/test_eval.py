@@ -180,7 +180,7 @@ def test_killed_evaluation_resumes_without_losing_or_duplicating_a_route(tmp_pat
         deadline = time.time() + 120
         while time.time() < deadline:
             store = ResultStore(tmp_path / "killed.sqlite")
-            if len(store.done("idm/highway/seed0", *_hash(store), "driving_score")) >= 1:
+            if len(store.frame(metric="driving_score")) >= 1:  # a first route is filed
                 break
             time.sleep(0.2)
         else:
@@ -200,12 +200,6 @@ def test_killed_evaluation_resumes_without_losing_or_duplicating_a_route(tmp_pat
     assert len(merged) == len(uninterrupted) == len(resumed)
     np.testing.assert_allclose(merged.value_x, merged.value_y)
     assert fresh.iloc[0]["DS/n"] == 4
-
-
-def _hash(store: ResultStore) -> tuple[str]:
-    """The config hash of the only run in ``store`` (or a placeholder before any row)."""
-    frame = store.frame()
-    return (frame.config_hash.iloc[0] if len(frame) else "-",)
 
 
 @pytest.mark.slow
