@@ -31,6 +31,7 @@ from rawmpc_lit.agents.interaction import RiskAwareInteraction
 from rawmpc_lit.hashing import config_hash
 from rawmpc_lit.lit.interaction_data import InteractionDataModule, OnlineCollection, WindowStream
 from rawmpc_lit.lit.proposer_module import ProposerModule
+from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.lit.world_model_module import WorldModelModule
 from rawmpc_lit.models import WorldModelConfig
 from rawmpc_lit.paths import CONFIG_DIR
@@ -40,13 +41,13 @@ from rawmpc_lit.stages import Stage, stage
 log = logging.getLogger(__name__)
 
 
-def data_module(cfg: DictConfig, model_cfg: WorldModelConfig) -> InteractionDataModule:
+def data_module(cfg: DictConfig) -> InteractionDataModule:
     env = OmegaConf.to_container(cfg.env, resolve=True)
     t = cfg.train
     return InteractionDataModule(
         env["id"],
         env["config"],
-        history=model_cfg.history,
+        history=cfg.model.history,
         horizon=cfg.planner.horizon,
         budget=t.budget,
         warmup_ratio=t.warmup_ratio,
@@ -112,8 +113,7 @@ def train_world_model(
 @stage("env", "model", "train", "trainer", "planner.horizon", "planner.event_weights", "seed")
 def world_model_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Warm-up clips, then risk-aware interactive training of the world model (Sec. 3.2)."""
-    model_cfg = WorldModelConfig(**OmegaConf.to_container(cfg.model, resolve=True))
-    return train_world_model(cfg, run_dir, data_module(cfg, model_cfg))
+    return train_world_model(cfg, run_dir, data_module(cfg))
 
 
 @stage("proposer", "trainer", "planner.horizon", "planner.event_weights", "seed")
@@ -121,9 +121,7 @@ def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Self-evaluation distillation of the cVAE proposer from the frozen world model (Sec. 3.3)."""
     p = cfg.proposer
     world_model = WorldModelModule.load_from_checkpoint(run_dir / "world_model.ckpt").model
-    model_cfg = WorldModelConfig(**OmegaConf.to_container(cfg.model, resolve=True))
-    data = data_module(cfg, model_cfg)
-    data.load_buffer(run_dir / "buffer.npz")
+    buffer = ReplayBuffer.load(run_dir / "buffer.npz")
     module = ProposerModule(
         world_model,
         cfg.planner.event_weights,
@@ -142,7 +140,7 @@ def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     h = world_model.cfg.history
     expert = p.supervision == "expert"
     length = h + cfg.planner.horizon if expert else h
-    stream = WindowStream(data.buffer, p.batch_size, length, p.steps, cfg.seed, warmup_only=expert)
+    stream = WindowStream(buffer, p.batch_size, length, p.steps, cfg.seed, warmup_only=expert)
     trainer = L.Trainer(
         accelerator=cfg.trainer.accelerator,
         devices=cfg.trainer.devices,
