@@ -140,7 +140,15 @@ def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     h = world_model.cfg.history
     expert = p.supervision == "expert"
     length = h + cfg.planner.horizon if expert else h
-    stream = WindowStream(buffer, p.batch_size, length, p.steps, cfg.seed, warmup_only=expert)
+    stream = WindowStream(
+        buffer,
+        p.batch_size,
+        length,
+        p.steps,
+        cfg.seed,
+        warmup_only=expert,
+        padded_history=None if expert else h,  # every state, as the agent meets them
+    )
     trainer = L.Trainer(
         accelerator=cfg.trainer.accelerator,
         devices=cfg.trainer.devices,

@@ -40,5 +40,5 @@ def crash_windows(history: int = 5, horizon: int = 3) -> dict[str, torch.Tensor]
         episode = drive_episode(env, policy, 30, seed)
         if episode["events"][:, 0].any() and len(episode["bev"]) >= history + horizon:
             windows = episode_windows(episode, history, horizon)
-            return {k: (v if k == "seg" else v.float()) for k, v in windows.items()}
+            return {k: (v if k in ("seg", "mask") else v.float()) for k, v in windows.items()}
     raise RuntimeError("no seed crashed; the helper's policy no longer provokes a collision")

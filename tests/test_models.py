@@ -127,13 +127,38 @@ def test_horizon_beyond_the_model_is_rejected() -> None:
         )
 
 
+def test_masked_future_steps_are_left_out_of_every_loss() -> None:
+    """A window whose last step is masked scores as the same window cut one step shorter,
+    whatever the masked step holds."""
+    cfg = preset("smoke")
+    model = WorldModel(cfg)
+    batch = random_batch(cfg, batch=2, horizon=3)
+    batch["mask"] = torch.ones(2, cfg.history + 3, dtype=torch.bool)
+    batch["mask"][:, -1] = False
+    shorter = {k: v[:, :-1] for k, v in batch.items() if k != "mask"}
+    altered = dict(batch)
+    for key in ("bev", "ego", "events"):
+        altered[key] = batch[key].clone()
+        altered[key][:, -1] = torch.rand_like(batch[key][:, -1])
+    altered["seg"] = batch["seg"].clone()
+    altered["seg"][:, -1] = 0
+    with torch.no_grad():
+        reference, _ = world_model_losses(model, shorter)
+        for candidate in (batch, altered):
+            losses, _ = world_model_losses(model, candidate)
+            for name, value in reference.items():
+                torch.testing.assert_close(losses[name], value, msg=name)
+
+
 def test_tiny_model_overfits_a_tiny_batch() -> None:
     torch.manual_seed(0)
     windows = crash_windows()
     batch = {k: v[-4:] for k, v in windows.items()}  # the last window holds the collision
     assert batch["events"][:, -1, EVENT_TYPES.index("collision_vehicle")].any()
     model = WorldModel(preset("smoke"))
-    optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=3e-3)
+    # 1e-3: at 3e-3 Adam spikes now and then (the loss jumps 5x for a few steps), and whether a
+    # spike falls on the last step is luck.
+    optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=1e-3)
     first = None
     for _ in range(300):
         losses, _ = world_model_losses(model, batch)

@@ -95,3 +95,47 @@ def test_real_episode_round_trip() -> None:
     window = buffer.sample(1, len(episode["bev"]), np.random.default_rng(0))
     np.testing.assert_allclose(window["bev"][0].numpy(), episode["bev"], atol=1e-3)
     np.testing.assert_array_equal(window["actions"][0].numpy(), episode["actions"])
+
+
+def test_padded_windows_repeat_an_episodes_first_and_last_frames_masked() -> None:
+    buffer = ReplayBuffer(capacity=100)
+    buffer.add(0, frames(0, 0, 6))
+    buffer.add(1, frames(1, 0, 6))
+    length, lead = 6, 3  # 3 history frames (the anchor is the last), 3 future
+    windows = buffer.sample(400, length, np.random.default_rng(0), padded_history=lead)
+    ego, mask = windows["ego"].numpy(), windows["mask"].numpy()
+    assert (ego[:, :, 0] == ego[:, :1, 0]).all(), "a padded window takes another episode's frames"
+    anchor = ego[:, lead - 1, 1]
+    assert set(anchor) == set(range(5)), "every frame with a next one anchors a window"
+    wanted = anchor[:, None] + np.arange(length) - (lead - 1)
+    np.testing.assert_array_equal(ego[:, :, 1], np.clip(wanted, 0, 5))
+    np.testing.assert_array_equal(mask, (wanted >= 0) & (wanted <= 5))
+    assert (windows["events"].numpy()[~mask] == 0).all()
+    assert (windows["events"].numpy()[mask] == 1).all()
+    # An action leads only from a frame to the next one of its episode (as the agent's history
+    # holds zero actions between the repeated first observations).
+    acting = np.diff(ego[:, :, 1], axis=1) == 1
+    actions = windows["actions"].numpy()[..., 0]
+    np.testing.assert_array_equal(actions, np.where(acting, ego[:, :-1, 0], 0.0))
+
+
+def test_history_only_padded_windows_are_anchored_on_every_frame() -> None:
+    buffer = ReplayBuffer(capacity=100)
+    buffer.add(3, frames(3, 0, 4))
+    windows = buffer.sample(200, 5, np.random.default_rng(0), padded_history=5)
+    assert set(windows["ego"].numpy()[:, -1, 1]) == {0, 1, 2, 3}
+
+
+def test_history_is_padded_only_at_an_episodes_start() -> None:
+    buffer = ReplayBuffer(capacity=8)
+    buffer.add(0, frames(0, 0, 10))  # steps 0 and 1 overwritten: 2..9 stored
+    windows = buffer.sample(200, 4, np.random.default_rng(0), padded_history=3)
+    assert set(windows["ego"].numpy()[:, 2, 1]) == {4, 5, 6, 7, 8}
+
+
+def test_full_windows_are_unmasked() -> None:
+    buffer = ReplayBuffer(capacity=50)
+    buffer.add(0, frames(0, 0, 9))
+    assert buffer.sample(20, 6, np.random.default_rng(0))["mask"].all()
+    with pytest.raises(ValueError, match="padded_history"):
+        buffer.sample(2, 6, np.random.default_rng(0), padded_history=7)

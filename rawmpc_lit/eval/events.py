@@ -38,9 +38,11 @@ def risky_episode(env, seed: int, horizon: int, max_steps: int = 200) -> dict[st
 
 
 def predicted_events(model: WorldModel, episode: Mapping[str, np.ndarray], horizon: int):
-    """``(truth, predicted)`` boolean ``(windows * H, 4)`` over every window of the episode."""
+    """``(truth, predicted)`` boolean ``(steps, 4)`` over the future steps of the episode's padded
+    windows (one anchored on every step with a next one; steps past its end left out): the
+    collision that ends an episode is scored at every step ``k`` of the horizon it can be."""
     h = model.cfg.history
-    windows = episode_windows(episode, h, horizon)
+    windows = episode_windows(episode, h, horizon, padded=True)
     with torch.inference_mode():
         prediction = model.eval().predict(
             windows["bev"][:, :h].float(),
@@ -48,8 +50,9 @@ def predicted_events(model: WorldModel, episode: Mapping[str, np.ndarray], horiz
             windows["actions"][:, : h - 1].float(),
             windows["actions"][:, None, h - 1 :].float(),
         )
-    truth = windows["events"][:, h:].numpy().reshape(-1, len(EVENT_TYPES)) > 0.5
-    predicted = prediction.events[:, 0].numpy().reshape(-1, len(EVENT_TYPES)) > 0.5
+    valid = windows["mask"][:, h:].numpy().reshape(-1)
+    truth = windows["events"][:, h:].numpy().reshape(-1, len(EVENT_TYPES))[valid] > 0.5
+    predicted = prediction.events[:, 0].numpy().reshape(-1, len(EVENT_TYPES))[valid] > 0.5
     return truth, predicted
 
 
@@ -70,7 +73,7 @@ def event_episode(model: WorldModel, env, seed: int, horizon: int) -> dict[str, 
     """Confusion counts of one held-out episode (``kept`` 0 when it has no collision)."""
     episode = risky_episode(env, seed, horizon)
     collided = bool(episode["events"][:, :2].any())
-    if not collided or len(episode["bev"]) < model.cfg.history + horizon:
+    if not collided:
         return {"kept": 0.0}
     return {"kept": 1.0, **confusion(*predicted_events(model, episode, horizon))}
 

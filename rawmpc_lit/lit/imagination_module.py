@@ -231,7 +231,8 @@ def train_mbrl(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         lr_critic=a.lr_critic,
     )
     buffer = ReplayBuffer.load(run_dir / "buffer.npz")
-    stream = WindowStream(buffer, a.batch_size, world_model.cfg.history, a.steps, cfg.seed)
+    h = world_model.cfg.history
+    stream = WindowStream(buffer, a.batch_size, h, a.steps, cfg.seed, padded_history=h)
     trainer = L.Trainer(
         accelerator=cfg.trainer.accelerator,
         devices=cfg.trainer.devices,

@@ -4,7 +4,9 @@ The total sample budget is fixed (as in Table 8): ``warmup_ratio`` of it are fra
 IDM/MOBIL driver (event targets forced to zero), the rest are collected online, in equal shares
 before every training epoch, with the current world model through the parallel collector. Each
 collection starts fresh episodes (the envs are reset), so no episode spans two collections. Each
-epoch runs a fixed number of optimisation steps on windows sampled from the buffer.
+epoch runs a fixed number of optimisation steps on padded windows sampled from the buffer: one
+anchored on every frame with a next one, its history padded at the episode's start as the agent's
+is, its future past the episode's end masked (``ReplayBuffer.sample``).
 """
 
 from __future__ import annotations
@@ -67,7 +69,8 @@ def add_rollout(
 
 class WindowStream(IterableDataset):
     """``steps`` batches of windows, each drawn from the buffer when it is asked for (so that
-    frames collected after the loader was built are sampled too)."""
+    frames collected after the loader was built are sampled too). ``padded_history``: see
+    ``ReplayBuffer.sample``."""
 
     def __init__(
         self,
@@ -77,17 +80,20 @@ class WindowStream(IterableDataset):
         steps: int,
         seed: int,
         warmup_only: bool = False,
+        padded_history: int | None = None,
     ) -> None:
         self.buffer, self.batch, self.length, self.steps = buffer, batch, length, steps
         self.rng = np.random.default_rng(seed)
-        self.warmup_only = warmup_only
+        self.warmup_only, self.padded_history = warmup_only, padded_history
 
     def __len__(self) -> int:
         return self.steps
 
     def __iter__(self) -> Iterator[dict[str, torch.Tensor]]:
         for _ in range(self.steps):
-            yield self.buffer.sample(self.batch, self.length, self.rng, self.warmup_only)
+            yield self.buffer.sample(
+                self.batch, self.length, self.rng, self.warmup_only, self.padded_history
+            )
 
 
 class InteractionDataModule(L.LightningDataModule):
@@ -114,7 +120,7 @@ class InteractionDataModule(L.LightningDataModule):
         if budget < 1 or epochs < 1:
             raise ValueError("budget and epochs must be >= 1")
         self.env_id, self.env_config = env_id, dict(env_config)
-        self.window = history + horizon
+        self.history, self.window = history, history + horizon
         self.budget, self.warmup_ratio, self.epochs = budget, warmup_ratio, epochs
         self.steps_per_epoch, self.batch_size = steps_per_epoch, batch_size
         self.num_workers, self.envs_per_worker = num_workers, envs_per_worker
@@ -188,7 +194,12 @@ class InteractionDataModule(L.LightningDataModule):
     # -- Lightning -------------------------------------------------------------------------
     def train_dataloader(self) -> DataLoader:
         stream = WindowStream(
-            self.buffer, self.batch_size, self.window, self.steps_per_epoch, self.seed
+            self.buffer,
+            self.batch_size,
+            self.window,
+            self.steps_per_epoch,
+            self.seed,
+            padded_history=self.history,
         )
         return DataLoader(stream, batch_size=None)
 

@@ -6,6 +6,14 @@ happened on the way into it, the ``action`` executed from it, and the id of its 
 of ``length`` consecutive slots is valid when all of them belong to one episode, in order; the
 last frame of a window needs no action. Episodes may arrive in pieces (online collection stops
 mid-episode); a piece continues its episode when it carries the same id.
+
+Windows may also be padded (``padded_history``): anchored on any frame with a next one as their
+current step, their history repeats the episode's first frame before its start (with zero
+actions, as the agent's history does at an episode's start) and their future repeats its last
+frame past its end; ``mask`` marks the frames at their own place, and losses leave the padded
+future out. A collision ends an episode, and most do early: without padding, an episode shorter
+than a window gives no window at all, and in a longer one the collision is a target only at the
+last step of the horizon.
 """
 
 from __future__ import annotations
@@ -17,6 +25,7 @@ import numpy as np
 import torch
 
 from rawmpc_lit.env.events import EVENT_TYPES
+from rawmpc_lit.lit.windows import clamped_offsets
 
 
 class ReplayBuffer:
@@ -91,34 +100,66 @@ class ReplayBuffer:
         self._next = int((self._next + count) % self.capacity)
         self._size = min(self._size + count, self.capacity)
 
+    def _reach(self, steps: int, direction: int) -> tuple[np.ndarray, np.ndarray]:
+        """Every stored slot, oldest first, and how many of the ``steps`` frames after it
+        (``direction`` 1) or before it (-1) follow on in its episode, in order."""
+        count = self._size
+        oldest = (self._next - count) % self.capacity
+        position = np.arange(count)
+        slots = (oldest + position) % self.capacity
+        offsets = direction * np.arange(1, steps + 1)
+        other = (slots[:, None] + offsets) % self.capacity
+        stored = (position[:, None] + offsets >= 0) & (position[:, None] + offsets < count)
+        follows = (self.episode[other] == self.episode[slots, None]) & (
+            self.step[other] == self.step[slots, None] + offsets
+        )
+        return slots, np.cumprod(follows & stored, axis=1).sum(axis=1)
+
+    def _anchors(
+        self, length: int, lead: int, warmup_only: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Slots that anchor a window (at position ``lead - 1``) and the frames of their episode
+        before and after them that it may use."""
+        slots, after = self._reach(length - lead, 1)
+        before = self._reach(lead - 1, -1)[1]
+        keep = after >= (length - 1 if lead == 1 else min(1, length - lead))
+        # History padding stands for the start of an episode, not for frames the ring overwrote.
+        keep &= (before >= lead - 1) | (self.step[(slots - before) % self.capacity] == 0)
+        if warmup_only:
+            keep &= self.warmup[slots]
+        return slots[keep], before[keep], after[keep]
+
     def valid_starts(self, length: int, warmup_only: bool = False) -> np.ndarray:
         """Slots where a window of ``length`` frames of one episode, in order, begins (only in
         warm-up clips, if asked)."""
-        if self._size < length:
-            return np.zeros(0, dtype=np.int64)
-        oldest = (self._next - self._size) % self.capacity
-        starts = (oldest + np.arange(self._size - length + 1)) % self.capacity
-        window = (starts[:, None] + np.arange(length)) % self.capacity
-        same = (self.episode[window] == self.episode[window[:, :1]]).all(axis=1)
-        ordered = (np.diff(self.step[window], axis=1) == 1).all(axis=1)
-        keep = same & ordered
-        if warmup_only:
-            keep &= self.warmup[starts]
-        return starts[keep]
+        return self._anchors(length, 1, warmup_only)[0]
 
     def sample(
-        self, batch: int, length: int, rng: np.random.Generator, warmup_only: bool = False
+        self,
+        batch: int,
+        length: int,
+        rng: np.random.Generator,
+        warmup_only: bool = False,
+        padded_history: int | None = None,
     ) -> dict[str, torch.Tensor]:
-        """``batch`` windows of ``length`` frames, uniformly over the valid ones."""
-        starts = self.valid_starts(length, warmup_only)
-        if not len(starts):
+        """``batch`` windows of ``length`` frames, uniformly over the valid ones, with their
+        ``mask`` ``(batch, length)``. ``padded_history``: padded windows with this many history
+        frames, anchored on every frame that has a next one (every frame when the window is
+        history only); otherwise only windows of consecutive frames."""
+        lead = 1 if padded_history is None else padded_history
+        if not 1 <= lead <= length:
+            raise ValueError(f"padded_history must be in [1, {length}], got {padded_history}")
+        anchors, before, after = self._anchors(length, lead, warmup_only)
+        if not len(anchors):
             raise ValueError(f"no window of {length} frames in the buffer ({self._size} frames)")
-        chosen = rng.choice(starts, size=batch, replace=len(starts) < batch)
-        window = (chosen[:, None] + np.arange(length)) % self.capacity
+        chosen = rng.choice(len(anchors), size=batch, replace=len(anchors) < batch)
+        offsets, mask, acting = clamped_offsets(before[chosen], after[chosen], lead, length)
+        window = (anchors[chosen, None] + offsets) % self.capacity
         return {
             "bev": torch.from_numpy(self.bev[window].astype(np.float32)),
             "seg": torch.from_numpy(self.seg[window].astype(np.int64)),
             "ego": torch.from_numpy(self.ego[window]),
-            "events": torch.from_numpy(self.events[window]),
-            "actions": torch.from_numpy(self.actions[window[:, :-1]]),
+            "events": torch.from_numpy(self.events[window] * mask[..., None]),
+            "actions": torch.from_numpy(self.actions[window[:, :-1]] * acting[..., None]),
+            "mask": torch.from_numpy(mask),
         }

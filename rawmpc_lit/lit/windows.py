@@ -38,19 +38,46 @@ def drive_episode(
     return episode
 
 
-def episode_windows(episode: Episode, history: int, horizon: int) -> dict[str, torch.Tensor]:
-    """Every window of ``history + horizon`` consecutive steps of one episode, batched."""
+def clamped_offsets(
+    before: np.ndarray, after: np.ndarray, lead: int, length: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Frame offsets of windows anchored on frames with ``before`` / ``after`` ``(n,)`` frames of
+    their episode before / after them: position ``j`` of a window holds offset ``j - (lead - 1)``
+    from its anchor, clamped into the episode (its first frame repeats before it, its last after
+    it, as the agent's history repeats an episode's first observation).
+
+    Returns the offsets ``(n, length)``, the ``mask`` of positions that hold their own frame, and
+    ``acting`` ``(n, length - 1)``: whether an executed action leads from position ``j`` to
+    ``j + 1`` (clamped positions get a zero action).
+    """
+    wanted = np.arange(length) - (lead - 1)
+    offsets = np.clip(wanted, -before[:, None], after[:, None])
+    return offsets, offsets == wanted, np.diff(offsets, axis=1) == 1
+
+
+def episode_windows(
+    episode: Episode, history: int, horizon: int, padded: bool = False
+) -> dict[str, torch.Tensor]:
+    """Windows of ``history + horizon`` steps of one episode, batched, with their ``mask`` (see
+    ``clamped_offsets``). By default every window of consecutive steps; ``padded``: one window
+    anchored (as its current, last observed step) on every step with a next one, its history
+    padded before the episode's start and its future past the end, as ``ReplayBuffer.sample``
+    pads them."""
     length = history + horizon
-    starts = range(len(episode["bev"]) - length + 1)
-    if not starts:
-        raise ValueError(
-            f"episode of {len(episode['bev'])} steps is shorter than a window ({length})"
-        )
-    out = {
-        key: np.stack([episode[key][s : s + length] for s in starts])
-        for key in ("bev", "seg", "ego", "events")
-    }
-    out["actions"] = np.stack([episode["actions"][s : s + length - 1] for s in starts])
+    steps = len(episode["bev"])
+    if padded:
+        anchors, lead = np.arange(steps - 1), history
+    else:
+        anchors, lead = np.arange(steps - length + 1), 1
+    if not len(anchors):
+        raise ValueError(f"episode of {steps} steps holds no window of {length} steps")
+    offsets, mask, acting = clamped_offsets(anchors, steps - 1 - anchors, lead, length)
+    index = anchors[:, None] + offsets
+    out = {key: episode[key][index] for key in ("bev", "seg", "ego")}
+    out["events"] = episode["events"][index] * mask[..., None]
+    actions = np.concatenate([episode["actions"], np.zeros((1, 3), np.float32)])
+    out["actions"] = actions[index[:, :-1]] * acting[..., None]
+    out["mask"] = mask
     return {key: torch.from_numpy(value) for key, value in out.items()}
 
 

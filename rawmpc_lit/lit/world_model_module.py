@@ -22,7 +22,8 @@ from rawmpc_lit.models.world_model import ego_frame_targets
 
 class WorldModelModule(L.LightningModule):
     """Batches are windows: ``history`` observed steps then ``H`` future steps with the executed
-    actions (see ``world_model_losses``). Logs every loss term, segmentation mIoU, event recall /
+    actions, and the mask of the future steps that belong to the window's episode (see
+    ``world_model_losses``). Logs every loss term, segmentation mIoU, event recall /
     precision / AUROC and the ego position error [m]. Adam, learning rate decayed cosine-wise from
     ``lr`` to ``lr_min`` over ``max_steps``."""
 
@@ -55,23 +56,31 @@ class WorldModelModule(L.LightningModule):
         for name, value in losses.items():
             self.log(f"{stage}/loss_{name}", value, batch_size=size, prog_bar=name == "total")
         h = self.model.cfg.history
+        mask = batch.get("mask")
+        valid = (
+            torch.ones(decoded.ego.shape[:2], dtype=torch.bool, device=decoded.ego.device)
+            if mask is None
+            else mask[:, h:].bool()
+        ).flatten()
         with torch.no_grad():
             scales = decoded.ego.new_tensor(EGO_TARGET_SCALES)
             truth = ego_frame_targets(batch["ego"][:, h - 1], batch["ego"][:, h:]) * scales
             error = torch.linalg.vector_norm((decoded.ego * scales - truth)[..., 1:3], dim=-1)
-            self.log(f"{stage}/ego_position_error_m", error.mean(), batch_size=size)
+            error = error.flatten()[valid].mean()
+            self.log(f"{stage}/ego_position_error_m", error, batch_size=size)
             if stage != "train":
-                self._update_metrics(batch, decoded, h)
+                self._update_metrics(batch, decoded, h, valid)
         return losses["total"]
 
-    def _update_metrics(self, batch, decoded, h: int) -> None:
-        events = batch["events"][:, h:].reshape(-1, len(EVENT_TYPES)).long()
-        probs = torch.sigmoid(decoded.event_logits).reshape(-1, len(EVENT_TYPES))
+    def _update_metrics(self, batch, decoded, h: int, valid: torch.Tensor) -> None:
+        """Metrics over the future steps ``valid`` (flattened ``(B * H,)``) marks."""
+        events = batch["events"][:, h:].reshape(-1, len(EVENT_TYPES))[valid].long()
+        probs = torch.sigmoid(decoded.event_logits).reshape(-1, len(EVENT_TYPES))[valid]
         for name in ("event_recall", "event_precision", "event_auroc"):
             self.metrics[name].update(probs, events)
         if decoded.seg_logits is not None:
-            pred = decoded.seg_logits.flatten(0, 1).argmax(1)
-            self.metrics["miou"].update(pred, batch["seg"][:, h:].flatten(0, 1).long())
+            pred = decoded.seg_logits.flatten(0, 1)[valid].argmax(1)
+            self.metrics["miou"].update(pred, batch["seg"][:, h:].flatten(0, 1)[valid].long())
 
     def _log_metrics(self, stage: str) -> None:
         for name, metric in self.metrics.items():

@@ -242,18 +242,32 @@ def segmentation_loss(logits: torch.Tensor, seg: torch.Tensor) -> dict[str, torc
     }
 
 
+def _masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean of ``values`` ``(B, H, ...)`` over the steps where ``mask`` ``(B, H)`` is set."""
+    per_step = values.flatten(2).mean(-1) if values.ndim > 2 else values
+    return (per_step * mask).sum() / mask.sum().clamp(min=1)
+
+
 def world_model_losses(
     model: WorldModel, batch: dict[str, torch.Tensor]
 ) -> tuple[dict[str, torch.Tensor], Decoded]:
     """Eq. 9-10 on a batch of windows: ``h`` observed steps then ``H`` future steps.
 
     ``batch``: ``bev`` ``(B, h+H, C, H, W)``, ``seg`` ``(B, h+H, H, W)``, ``ego`` ``(B, h+H, 7)``,
-    ``events`` ``(B, h+H, events)`` (what happened on the way into each step) and ``actions``
-    ``(B, h+H-1, 3)`` (executed after each step). The rollout uses the executed actions.
-    Returns the loss terms (``total`` is Eq. 7's sum) and the decoded predicted states.
+    ``events`` ``(B, h+H, events)`` (what happened on the way into each step), ``actions``
+    ``(B, h+H-1, 3)`` (executed after each step) and optionally ``mask`` ``(B, h+H)``, the steps
+    that belong to the window's episode (future steps past its end are left out of every loss).
+    The rollout uses the executed actions. Returns the loss terms (``total`` is Eq. 7's sum) and
+    the decoded predicted states.
     """
     h = model.cfg.history
     horizon = batch["bev"].shape[1] - h
+    mask = batch.get("mask")
+    valid = (
+        torch.ones(batch["bev"].shape[0], horizon, device=batch["bev"].device)
+        if mask is None
+        else mask[:, h:].float()
+    )
     cache, state = model.encode_history(
         batch["bev"][:, :h], batch["ego"][:, :h], batch["actions"][:, : h - 1]
     )
@@ -263,15 +277,20 @@ def world_model_losses(
     with torch.no_grad():
         target = model.target_encoder(batch["bev"][:, h:], batch["ego"][:, h:])
     decoded = model.decode(predicted, masks=model.seg_decoder is not None)
+    ego_target = ego_frame_targets(batch["ego"][:, h - 1], batch["ego"][:, h:])
+    event_bce = F.binary_cross_entropy_with_logits(
+        decoded.event_logits, batch["events"][:, h:], reduction="none"
+    )
     losses = {
-        "world": F.mse_loss(predicted, target),
-        "ego": F.mse_loss(
-            decoded.ego, ego_frame_targets(batch["ego"][:, h - 1], batch["ego"][:, h:])
-        ),
-        "event": F.binary_cross_entropy_with_logits(decoded.event_logits, batch["events"][:, h:]),
+        "world": _masked_mean((predicted - target).pow(2), valid),
+        "ego": _masked_mean((decoded.ego - ego_target).pow(2), valid),
+        "event": _masked_mean(event_bce, valid),
     }
     if decoded.seg_logits is not None:
-        seg = segmentation_loss(decoded.seg_logits.flatten(0, 1), batch["seg"][:, h:].flatten(0, 1))
+        steps = valid.flatten().bool()
+        seg = segmentation_loss(
+            decoded.seg_logits.flatten(0, 1)[steps], batch["seg"][:, h:].flatten(0, 1)[steps]
+        )
         losses.update(seg)
         losses["seg"] = seg["seg_ce"] + seg["seg_focal"] + seg["seg_dice"]
     losses["total"] = losses["world"] + losses["ego"] + losses["event"] + losses.get("seg", 0.0)

@@ -1,0 +1,63 @@
+"""Event-prediction scoring: which steps are scored, and the pooled confusion counts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import preset
+
+from rawmpc_lit.env.events import EVENT_TYPES
+from rawmpc_lit.eval.events import confusion, predicted_events, scores
+from rawmpc_lit.models import WorldModel
+
+
+def collision_episode(steps: int) -> dict[str, np.ndarray]:
+    """``steps`` observations, ending in a vehicle collision (on the way into the last)."""
+    rng = np.random.default_rng(0)
+    events = np.zeros((steps, len(EVENT_TYPES)), dtype=np.float32)
+    events[-1, EVENT_TYPES.index("collision_vehicle")] = 1.0
+    return {
+        "bev": rng.random((steps, 5, 64, 64), dtype=np.float32),
+        "seg": np.zeros((steps, 64, 64), dtype=np.uint8),
+        "ego": np.zeros((steps, 7), dtype=np.float32),
+        "events": events,
+        "actions": rng.random((steps - 1, 3), dtype=np.float32),
+    }
+
+
+@pytest.mark.parametrize("horizon", [1, 3, 6])
+def test_the_final_collision_is_scored_at_every_step_of_the_horizon(horizon: int) -> None:
+    model = WorldModel(preset("smoke"))
+    steps = 12
+    truth, predicted = predicted_events(model, collision_episode(steps), horizon)
+    # One window anchored on every step with a next one; each scores its future steps inside the
+    # episode.
+    expected_rows = sum(min(horizon, steps - 1 - anchor) for anchor in range(steps - 1))
+    assert truth.shape == predicted.shape == (expected_rows, len(EVENT_TYPES))
+    # The last frame is a future step of `horizon` windows, one per step k = 1..H.
+    assert truth[:, EVENT_TYPES.index("collision_vehicle")].sum() == horizon
+    assert truth.sum() == horizon
+
+
+def test_an_episode_that_ends_before_its_first_window_is_still_scored() -> None:
+    model = WorldModel(preset("smoke"))
+    truth, _ = predicted_events(model, collision_episode(3), horizon=10)
+    assert truth.shape[0] == 2 + 1 and truth[:, 0].sum() == 2
+
+
+def test_confusion_counts_and_pooled_scores() -> None:
+    truth = np.zeros((6, 4), dtype=bool)
+    predicted = np.zeros((6, 4), dtype=bool)
+    truth[:3, 0] = True  # three vehicle collisions ...
+    predicted[[0, 1, 4], 0] = True  # ... two found, one false alarm
+    truth[5, 1] = predicted[5, 1] = True  # one static collision, found
+    counts = confusion(truth, predicted)
+    assert (counts["collision_vehicle/tp"], counts["collision_vehicle/fp"]) == (2, 1)
+    assert (counts["collision_vehicle/fn"], counts["collision_vehicle/tn"]) == (1, 2)
+    assert counts["any_collision/tp"] == 3 and counts["any_collision/fn"] == 1
+    out = scores(counts)
+    assert out["collision_vehicle/recall"] == pytest.approx(2 / 3)
+    assert out["collision_vehicle/precision"] == pytest.approx(2 / 3)
+    assert out["collision_vehicle/accuracy"] == pytest.approx(4 / 6)
+    assert out["any_collision/recall"] == pytest.approx(3 / 4)
+    assert np.isnan(out["off_road/recall"]) and out["off_road/accuracy"] == 1.0
