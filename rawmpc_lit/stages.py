@@ -3,7 +3,9 @@ runs in order (``agent.stages``), each declaring the config keys its artifacts d
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import fcntl
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -21,3 +23,16 @@ def stage(*keys: str) -> Callable[[Stage], Stage]:
         return fn
 
     return mark
+
+
+@contextmanager
+def exclusive(stage_dir: Path) -> Iterator[None]:
+    """Hold the stage directory's lock: jobs of a sweep that share a stage (same cache key) run
+    it once, the others wait, then find it done."""
+    stage_dir.mkdir(parents=True, exist_ok=True)
+    with open(stage_dir / ".lock", "w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)

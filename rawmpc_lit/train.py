@@ -36,7 +36,7 @@ from rawmpc_lit.lit.world_model_module import WorldModelModule
 from rawmpc_lit.models import WorldModelConfig
 from rawmpc_lit.paths import CONFIG_DIR
 from rawmpc_lit.planning.interaction import EpsilonSchedule, SoftSelection
-from rawmpc_lit.stages import Stage, stage
+from rawmpc_lit.stages import Stage, exclusive, stage
 
 log = logging.getLogger(__name__)
 
@@ -163,7 +163,7 @@ def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     return {"steps": p.steps}
 
 
-BOOKKEEPING = frozenset({"config.yaml", "done.json", "summary.json"})
+BOOKKEEPING = frozenset({"config.yaml", "done.json", "summary.json", ".lock"})
 """Files of a stage directory that belong to it alone (never linked onward)."""
 
 
@@ -220,26 +220,27 @@ def run(cfg: DictConfig) -> Path:
     ``cfg.run_dir`` (with ``config.yaml`` and ``summary.json``) and return it.
 
     A stage runs in its own cache directory, which links the artifacts of the stages before it;
-    it is done when its ``done.json`` exists. A killed stage resumes there (the world-model stage
+    it is done when its ``done.json`` exists. Concurrent runs take turns at a stage (its lock), so
+    it runs once. A killed stage resumes there (the world-model stage
     from its last checkpoint). Runs that share a stage's configuration share its artifacts."""
     summary: dict[str, Any] = {"stages": {}, "dirs": {}}
     previous: Path | None = None
     for name, fn, stage_dir in stage_dirs(cfg):
         done = stage_dir / "done.json"
-        if not done.exists():
-            stage_dir.mkdir(parents=True, exist_ok=True)
-            if previous is not None:
-                link_files(previous, stage_dir)
-            (stage_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
-            L.seed_everything(cfg.seed, workers=True)
-            log.info("stage %s in %s", name, stage_dir)
-            start = time.perf_counter()
-            stats = fn(cfg, stage_dir) or {}
-            partial = done.with_suffix(".partial")
-            partial.write_text(json.dumps({**stats, "seconds": time.perf_counter() - start}))
-            partial.replace(done)
-        else:
-            log.info("stage %s: cached in %s", name, stage_dir)
+        with exclusive(stage_dir):
+            if not done.exists():
+                if previous is not None:
+                    link_files(previous, stage_dir)
+                (stage_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+                L.seed_everything(cfg.seed, workers=True)
+                log.info("stage %s in %s", name, stage_dir)
+                start = time.perf_counter()
+                stats = fn(cfg, stage_dir) or {}
+                partial = done.with_suffix(".partial")
+                partial.write_text(json.dumps({**stats, "seconds": time.perf_counter() - start}))
+                partial.replace(done)
+            else:
+                log.info("stage %s: cached in %s", name, stage_dir)
         summary["stages"][name] = json.loads(done.read_text())
         summary["dirs"][name] = str(stage_dir)
         previous = stage_dir

@@ -161,3 +161,36 @@ def test_agents_sharing_a_world_model_train_it_once(tmp_path) -> None:
     assert (mbrl_dir / "world_model.ckpt").resolve() == trained
     assert trained.stat().st_mtime_ns == stamp  # not trained again
     assert (mbrl_dir / "mbrl.ckpt").exists() and not (mbrl_dir / "proposer.ckpt").exists()
+
+
+@pytest.mark.slow
+def test_concurrent_runs_of_one_config_train_each_stage_once(tmp_path) -> None:
+    """Two jobs of a sweep that share a stage take turns at it: one trains, the other waits and
+    finds it in the cache."""
+    env = {**os.environ, "RAWMPC_CACHE": str(tmp_path / "cache")}
+    jobs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "rawmpc_lit.train",
+                "scale=smoke",
+                "train.workers=1",
+                f"run_dir={tmp_path / f'run{i}'}",
+            ],
+            cwd=PROJECT_ROOT,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        for i in range(2)
+    ]
+    logs = [job.communicate(timeout=600)[0] for job in jobs]
+    assert [job.returncode for job in jobs] == [0, 0], logs
+    for stage in ("world_model_stage", "proposer_stage"):
+        trained = sum(log.count(f"stage {stage} in ") for log in logs)
+        cached = sum(log.count(f"stage {stage}: cached") for log in logs)
+        assert (trained, cached) == (1, 1), stage
+    ckpts = {(tmp_path / f"run{i}" / "proposer.ckpt").resolve() for i in range(2)}
+    assert len(ckpts) == 1
