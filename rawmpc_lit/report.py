@@ -34,7 +34,7 @@ from rawmpc_lit import wandb_log
 from rawmpc_lit.eval import events
 from rawmpc_lit.eval.metrics import mean_ci
 from rawmpc_lit.eval.store import ResultStore
-from rawmpc_lit.eval.table import COLUMNS, column_values
+from rawmpc_lit.eval.table import COLUMNS, LOWER_IS_BETTER, column_values
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
 
 log = logging.getLogger(__name__)
@@ -108,7 +108,12 @@ def difference(
     return mean, math.nan, math.nan
 
 
-def verdict(intervals: list[tuple[float, float, float]]) -> str:
+def verdict(intervals: list[tuple[float, float, float]], lower_is_better: bool = False) -> str:
+    """From the intervals of ``better - other``: reproduced when every one lies on the better
+    side of 0 (above; below for a ``LOWER_IS_BETTER`` metric), contradicted when any lies on the
+    other side."""
+    if lower_is_better:
+        intervals = [(-m, -high, -low) for m, low, high in intervals]
     if any(high < 0 for _, _, high in intervals):
         return "contradicted"
     if intervals and all(low > 0 for _, low, _ in intervals):
@@ -168,7 +173,8 @@ def claim_verdicts(ablation: DictConfig, runs: dict[str, dict[int, pd.DataFrame]
             out.append({**claim, "verdict": "not run", "differences": []})
             continue
         diffs = [difference(runs[better], runs[other], metric) for other in claim["than"]]
-        out.append({**claim, "verdict": verdict(diffs), "differences": diffs})
+        lower = metric in LOWER_IS_BETTER
+        out.append({**claim, "verdict": verdict(diffs, lower), "differences": diffs})
     return out
 
 
@@ -178,7 +184,10 @@ def _fmt(value: float, digits: int) -> str:
 
 def wide_strings(table: pd.DataFrame, ablation: DictConfig, latex: bool) -> pd.DataFrame:
     """Row x (metric, ours | paper) strings: mean [95% interval], delta, best in bold."""
-    best = table.groupby("metric")["mean"].max()
+    best = {
+        metric: means.min() if metric in LOWER_IS_BETTER else means.max()
+        for metric, means in table.groupby("metric")["mean"]
+    }
     out: dict[tuple[str, str], list[str]] = {}
     rows = list(dict.fromkeys(table["label"]))
     for column in ablation.metrics:
@@ -222,7 +231,7 @@ def plot(table: pd.DataFrame, ablation: DictConfig, path: Path) -> Path:
         ax.set_xticks(x, part["label"], rotation=30, fontsize=8)
         ax.set_title(column, fontsize=9)
         ax.legend(fontsize=7)
-    fig.suptitle(f"{ablation.name} (Table {ablation.get('table', '?')}): mean and 95% interval")
+    fig.suptitle(f"{ablation.name} ({source(ablation)}): mean and 95% interval")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -230,11 +239,16 @@ def plot(table: pd.DataFrame, ablation: DictConfig, path: Path) -> Path:
     return path
 
 
+def source(ablation: DictConfig) -> str:
+    table = ablation.get("table")
+    return "not a paper table" if table is None else f"paper Table {table}"
+
+
 def markdown(table: pd.DataFrame, claims: list[dict], ablation: DictConfig) -> str:
     spec = spec_for(ablation.name)
     seeds = sorted(set(table["seeds"])) if len(table) else []
     lines = [
-        f"# {spec.get('title', ablation.name)} (paper Table {ablation.get('table', '?')})",
+        f"# {spec.get('title', ablation.name)} ({source(ablation)})",
         "",
         f"Ours: mean [95% interval] over seeds ({'/'.join(map(str, seeds))} per row; with one"
         " seed, over its routes), the delta to the default row"

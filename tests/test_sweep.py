@@ -66,6 +66,9 @@ def test_verdicts_follow_the_intervals() -> None:
     assert report.verdict([(1.0, 0.2, 1.8), (0.5, 0.1, 0.9)]) == "reproduced"
     assert report.verdict([(1.0, 0.2, 1.8), (-0.5, -0.9, -0.1)]) == "contradicted"
     assert report.verdict([(1.0, -0.2, 2.2)]) == "inconclusive"
+    # Collision rate: the better row must be lower.
+    assert report.verdict([(-1.0, -1.8, -0.2)], lower_is_better=True) == "reproduced"
+    assert report.verdict([(1.0, 0.2, 1.8)], lower_is_better=True) == "contradicted"
 
 
 def fake_runs(values: dict[str, list[list[float]]]) -> dict[str, dict[int, pd.DataFrame]]:
@@ -134,6 +137,21 @@ def test_smoke_sweep_of_an_ablation_ends_in_a_report_of_real_numbers(tmp_path) -
     assert "H=1" in text and "## Claims" in text
     assert "\\toprule" in (reports / "horizon.tex").read_text()
     assert (reports / "figures" / "horizon.png").stat().st_size > 5_000
+
+
+@pytest.mark.slow
+def test_smoke_quality_check_compares_three_candidate_sources_on_one_training(tmp_path) -> None:
+    shrink = ["eval.routes=1", "eval.events.episodes=1", "seed=0"]
+    run_sweep(tmp_path, "ablation=quality", *shrink)  # joblib: two rows train at once
+    table = pd.read_csv(tmp_path / "reports" / "quality.csv")
+    assert set(table.row) == {"rawmpc", "random_candidates", "proposer_alone"}
+    collision = table[table.metric == "Collision"]
+    assert ((collision["mean"] >= 0) & (collision["mean"] <= 100)).all()
+    assert (table[table.metric == "Collision"]["n"] == 2).all()  # highway + construction zone
+    stages = list(Path(os.environ["RAWMPC_CACHE"]).glob("*/*/done.json"))
+    assert len(stages) == 2, stages  # one world model and one proposer for all three rows
+    text = (tmp_path / "reports" / "quality.md").read_text()
+    assert "not a paper table" in text and text.count("- **") == 2  # both claims judged
 
 
 @pytest.mark.slow

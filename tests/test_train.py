@@ -105,35 +105,6 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path) -> None:
     assert (run_dir / "proposer.ckpt").exists()
 
 
-@pytest.mark.slow
-def test_quality_report_on_a_smoke_run(tmp_path) -> None:
-    from rawmpc_lit.quality import main
-
-    run_dir = run(smoke_cfg(tmp_path / "run"))
-    out = tmp_path / "quality.json"
-    args = [
-        "--run",
-        str(run_dir),
-        "--env",
-        "rawmpc/highway-v0",
-        "--routes",
-        "2",
-        "--event-episodes",
-        "2",
-    ]
-    assert main([*args, "--out", str(out)]) == 0
-    report = json.loads(out.read_text())
-    for agent in ("rawmpc", "random_candidates", "proposer_alone"):
-        assert report[agent]["routes"] == 2
-        low, high = report[agent]["collision_ci"]
-        assert 0.0 <= low <= report[agent]["collision_rate"] <= high <= 1.0
-    events = report["events"]
-    assert events["episodes"] <= 2
-    if events["episodes"]:
-        assert events["any_collision/positives"] > 0  # kept episodes all contain a collision
-        assert 0.0 <= events["any_collision/accuracy"] <= 1.0
-
-
 def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     from rawmpc_lit.train import stage_dirs
 

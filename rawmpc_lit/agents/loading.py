@@ -65,3 +65,10 @@ def build_rawmpc(cfg: DictConfig, run_dir: Path) -> PlanningAgent:
     """``agent=rawmpc`` from the evaluation config: its planner settings override the run's."""
     planner = OmegaConf.to_container(cfg.planner, resolve=True)
     return rawmpc_agent(run_dir, cfg.agent.replan_every, cfg.seed, **planner)
+
+
+def build_random_candidates(cfg: DictConfig, run_dir: Path) -> PlanningAgent:
+    """RaWMPC's predictive control over random smooth candidates instead of the proposer's (the
+    ``quality`` ablation's reference): the same world model, cost and planner settings."""
+    planner = OmegaConf.to_container(cfg.planner, resolve=True)
+    return random_candidate_agent(run_dir, cfg.agent.replan_every, cfg.seed, **planner)

@@ -24,6 +24,7 @@ COLUMNS: dict[str, tuple[str, float, tuple[float, float]]] = {
     "Efficiency": ("efficiency", 1.0, (0.0, np.inf)),
     "Comfortness": ("comfortness", 1.0, PERCENT),
     "RC": ("route_completion", 1.0, PERCENT),
+    "Collision": ("collision", 100.0, PERCENT),
     "PDMS": ("pdms", 100.0, PERCENT),
     "NC": ("nc", 100.0, PERCENT),
     "DAC": ("dac", 100.0, PERCENT),
@@ -33,7 +34,13 @@ COLUMNS: dict[str, tuple[str, float, tuple[float, float]]] = {
 }
 """Table columns that are a mean over items (routes, PDMS states): the store's metric, the
 scale it is shown at (PDMS and its sub-scores in percent, as the paper prints them) and the
-bounds its interval is clipped to."""
+bounds its interval is clipped to. ``Collision`` is the share of routes with any collision."""
+
+SHARES = ("SR", "Collision")
+"""Columns that are a share of routes (0/1 per route)."""
+
+LOWER_IS_BETTER = frozenset({"Collision"})
+"""Columns where a smaller value is the better one (every other column: larger)."""
 
 
 def column_values(run: pd.DataFrame, column: str) -> np.ndarray:
@@ -60,10 +67,12 @@ def summarize(frame: pd.DataFrame) -> pd.DataFrame:
             if len(values):
                 for stat, value in interval(values, column).items():
                     row[f"{column}/{stat}"] = value
-        if "success" in wide:  # a share: Wilson's interval rather than Student's
-            success = wide["success"].dropna().to_numpy()
-            low, high = wilson(int(success.sum()), len(success))
-            row.update({"SR/low": 100 * low, "SR/high": 100 * high})
+        for column in SHARES:  # a share of routes: Wilson's interval rather than Student's
+            metric = COLUMNS[column][0]
+            if metric in wide:
+                hits = wide[metric].dropna().to_numpy()
+                low, high = wilson(int(hits.sum()), len(hits))
+                row.update({f"{column}/low": 100 * low, f"{column}/high": 100 * high})
         if "kept" in wide:
             kept = wide[wide["kept"] > 0].sum()
             row.update({f"events/{k}": v for k, v in events.scores(kept.to_dict()).items()})

@@ -1,0 +1,21 @@
+table: null
+title: Quality bar of risk-aware training and self-evaluation distillation
+paper_setting: not a paper table (the paper reports no such comparison); no paper numbers
+notes: >-
+  Collision is the share of routes with any vehicle or static collision (lower is better), over the
+  highway and construction-zone scenarios, 20 held-out routes each (seeds 10000+). random_candidates
+  runs the same world model, cost and argmin over N random smooth manoeuvres (the interaction
+  sampler's) instead of the cVAE's proposals; proposer_alone executes the first proposal without the
+  world model's selection (Table 4's last row). Event recall and precision are pooled over the
+  held-out risky episodes with a collision (any_collision: vehicle or static), scored at every step
+  of the horizon; the target is a recall of at least 0.8.
+paper: {}
+claims:
+  - claim: "RaWMPC collides less than the same predictive control over random candidates"
+    metric: Collision
+    better: rawmpc
+    than: [random_candidates]
+  - claim: "RaWMPC collides less than the proposer alone (the world model's selection reduces risk)"
+    metric: Collision
+    better: rawmpc
+    than: [proposer_alone]

@@ -1,0 +1,29 @@
+# @package _global_
+# The quality bar of risk-aware training and distillation (not a paper table): does predictive
+# control over the distilled proposals collide less than the same predictive control over random
+# smooth candidates, and than the proposer alone? All three rows share one training per seed (the
+# candidate source and action_selection are in no stage's hash); they differ only in how the
+# N candidates are made and whether the world model picks among them. Highway (the training
+# scenario) and the construction zone (a closed lane: static obstacles never seen in training),
+# 20 routes each. Event prediction is scored once, on the rawmpc row (the world model is shared).
+ablation:
+  name: quality
+  table: null
+  rows:
+    rawmpc: []
+    random_candidates: [agent.build=rawmpc_lit.agents.loading.build_random_candidates, eval.events.episodes=0]
+    proposer_alone: [planner.action_selection=false, eval.events.episodes=0]
+  labels: {rawmpc: "RaWMPC (proposals + selection)", random_candidates: "Random candidates + selection", proposer_alone: "Proposer alone"}
+  default: rawmpc
+  metrics: [Collision, RC, DS, any_collision/recall, any_collision/precision]
+  row: rawmpc
+eval:                   # plain values, not row overrides: the command line may shrink them
+  scenarios: [highway, construction_zone]
+  routes: 20
+  pdms: {routes: 0}
+  events: {episodes: 10}
+hydra:
+  sweeper:
+    params:
+      ablation.row: rawmpc,random_candidates,proposer_alone
+      seed: 0,1,2
