@@ -1,3 +1,3 @@
 """rawmpc_lit: Risk-aware World Model Predictive Control on highway-env."""
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
