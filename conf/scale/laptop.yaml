@@ -8,11 +8,11 @@ model:
   ff_mult: 2
   seg_key_dim: 16
 train:
-  budget: 4000          # sized so that an ablation (12 runs: 4 rows x 3 seeds) fits an hour
+  budget: 3000          # sized so that an ablation (12 runs: 4 rows x 3 seeds) fits an hour
   epochs: 8
-  steps_per_epoch: 75
+  steps_per_epoch: 50
   batch_size: 12
-  lr: 1.0e-3            # the paper's 1e-4 -> 1e-5 is for ~10^5 steps; 600 steps need larger ones
+  lr: 1.0e-3            # the paper's 1e-4 -> 1e-5 is for ~10^5 steps; 400 steps need larger ones
   lr_min: 1.0e-4
 proposer:
   steps: 60             # each step ranks 50 candidates x batch with the world model

@@ -1,9 +1,9 @@
 """Event-prediction quality (paper Table 10) on held-out rollouts that contain collisions.
 
 A held-out route is driven by random smooth candidates and, half of the segments, full throttle
-into the traffic; only episodes with a collision count. The world model rolls every window of
-the episode out with the executed actions, and each predicted event probability is compared,
-at 0.5, with what happened. Per episode and event type the confusion counts are kept (``tp``,
+into the traffic; only episodes with a collision count. The world model rolls a window anchored
+on every step of the episode out with the executed actions (padded as in training), and each
+predicted event probability of a step inside the episode is compared, at 0.5, with what happened. Per episode and event type the confusion counts are kept (``tp``,
 ``fp``, ``fn``, ``tn``), so that accuracy, recall and precision pool over any set of episodes.
 """
 
