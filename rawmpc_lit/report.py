@@ -40,7 +40,9 @@ from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
 log = logging.getLogger(__name__)
 
 EVENT_COLUMNS = {
-    f"{g}/{s}" for g in events.EVENT_GROUPS for s in ("accuracy", "recall", "precision")
+    f"{g}/{s}"
+    for g in events.EVENT_GROUPS
+    for s in ("accuracy", "recall", "precision", "mean_p_pos", "mean_p_neg")
 }
 """Columns pooled over a seed's event episodes (``rawmpc_lit.eval.events``)."""
 

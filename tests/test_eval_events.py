@@ -29,11 +29,12 @@ def collision_episode(steps: int) -> dict[str, np.ndarray]:
 def test_the_final_collision_is_scored_at_every_step_of_the_horizon(horizon: int) -> None:
     model = WorldModel(preset("smoke"))
     steps = 12
-    truth, predicted = predicted_events(model, collision_episode(steps), horizon)
+    truth, probability = predicted_events(model, collision_episode(steps), horizon)
+    assert ((probability >= 0) & (probability <= 1)).all()
     # One window anchored on every step with a next one; each scores its future steps inside the
     # episode.
     expected_rows = sum(min(horizon, steps - 1 - anchor) for anchor in range(steps - 1))
-    assert truth.shape == predicted.shape == (expected_rows, len(EVENT_TYPES))
+    assert truth.shape == probability.shape == (expected_rows, len(EVENT_TYPES))
     # The last frame is a future step of `horizon` windows, one per step k = 1..H.
     assert truth[:, EVENT_TYPES.index("collision_vehicle")].sum() == horizon
     assert truth.sum() == horizon
@@ -47,11 +48,11 @@ def test_an_episode_that_ends_before_its_first_window_is_still_scored() -> None:
 
 def test_confusion_counts_and_pooled_scores() -> None:
     truth = np.zeros((6, 4), dtype=bool)
-    predicted = np.zeros((6, 4), dtype=bool)
+    probability = np.full((6, 4), 0.1)
     truth[:3, 0] = True  # three vehicle collisions ...
-    predicted[[0, 1, 4], 0] = True  # ... two found, one false alarm
-    truth[5, 1] = predicted[5, 1] = True  # one static collision, found
-    counts = confusion(truth, predicted)
+    probability[[0, 1, 4], 0] = 0.9  # ... two found, one false alarm
+    truth[5, 1], probability[5, 1] = True, 0.6  # one static collision, found
+    counts = confusion(truth, probability)
     assert (counts["collision_vehicle/tp"], counts["collision_vehicle/fp"]) == (2, 1)
     assert (counts["collision_vehicle/fn"], counts["collision_vehicle/tn"]) == (1, 2)
     assert counts["any_collision/tp"] == 3 and counts["any_collision/fn"] == 1
@@ -61,3 +62,8 @@ def test_confusion_counts_and_pooled_scores() -> None:
     assert out["collision_vehicle/accuracy"] == pytest.approx(4 / 6)
     assert out["any_collision/recall"] == pytest.approx(3 / 4)
     assert np.isnan(out["off_road/recall"]) and out["off_road/accuracy"] == 1.0
+    assert out["collision_vehicle/mean_p_pos"] == pytest.approx((0.9 + 0.9 + 0.1) / 3)
+    assert out["collision_vehicle/mean_p_neg"] == pytest.approx((0.9 + 0.1 + 0.1) / 3)
+    # any collision: the larger of the two probabilities, 0.9 / 0.9 / 0.1 / 0.6 at its positives
+    assert out["any_collision/mean_p_pos"] == pytest.approx(2.5 / 4)
+    assert confusion(truth, probability, threshold=0.95)["collision_vehicle/tp"] == 0

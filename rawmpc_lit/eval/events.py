@@ -3,8 +3,10 @@
 A held-out route is driven by random smooth candidates and, half of the segments, full throttle
 into the traffic; only episodes with a collision count. The world model rolls a window anchored
 on every step of the episode out with the executed actions (padded as in training), and each
-predicted event probability of a step inside the episode is compared, at 0.5, with what happened. Per episode and event type the confusion counts are kept (``tp``,
-``fp``, ``fn``, ``tn``), so that accuracy, recall and precision pool over any set of episodes.
+predicted event probability of a step inside the episode is compared, at 0.5, with what
+happened. Per episode and event type the confusion counts are kept (``tp``, ``fp``, ``fn``,
+``tn``) with the summed probabilities at steps with and without the event, so that accuracy,
+recall, precision and the mean probabilities pool over any set of episodes.
 """
 
 from __future__ import annotations
@@ -38,9 +40,10 @@ def risky_episode(env, seed: int, horizon: int, max_steps: int = 200) -> dict[st
 
 
 def predicted_events(model: WorldModel, episode: Mapping[str, np.ndarray], horizon: int):
-    """``(truth, predicted)`` boolean ``(steps, 4)`` over the future steps of the episode's padded
-    windows (one anchored on every step with a next one; steps past its end left out): the
-    collision that ends an episode is scored at every step ``k`` of the horizon it can be."""
+    """``(truth, probability)``, ``(steps, 4)`` boolean and float, over the future steps of the
+    episode's padded windows (one anchored on every step with a next one; steps past its end left
+    out): the collision that ends an episode is scored at every step ``k`` of the horizon it can
+    be."""
     h = model.cfg.history
     windows = episode_windows(episode, h, horizon, padded=True)
     with torch.inference_mode():
@@ -52,20 +55,27 @@ def predicted_events(model: WorldModel, episode: Mapping[str, np.ndarray], horiz
         )
     valid = windows["mask"][:, h:].numpy().reshape(-1)
     truth = windows["events"][:, h:].numpy().reshape(-1, len(EVENT_TYPES))[valid] > 0.5
-    predicted = prediction.events[:, 0].numpy().reshape(-1, len(EVENT_TYPES))[valid] > 0.5
-    return truth, predicted
+    probability = prediction.events[:, 0].numpy().reshape(-1, len(EVENT_TYPES))[valid]
+    return truth, probability
 
 
-def confusion(truth: np.ndarray, predicted: np.ndarray) -> dict[str, float]:
-    """``<group>/tp|fp|fn|tn`` for each event type and for any collision."""
-    columns = {name: (truth[:, j], predicted[:, j]) for j, name in enumerate(EVENT_TYPES)}
-    columns["any_collision"] = (truth[:, :2].any(axis=1), predicted[:, :2].any(axis=1))
+def confusion(
+    truth: np.ndarray, probability: np.ndarray, threshold: float = 0.5
+) -> dict[str, float]:
+    """``<group>/tp|fp|fn|tn`` at ``threshold`` for each event type and for any collision (its
+    probability: the larger of the two collisions'), and ``<group>/p_pos|p_neg``, the summed
+    probability over the steps with and without the event."""
+    columns = {name: (truth[:, j], probability[:, j]) for j, name in enumerate(EVENT_TYPES)}
+    columns["any_collision"] = (truth[:, :2].any(axis=1), probability[:, :2].max(axis=1))
     out: dict[str, float] = {}
-    for name, (y, p) in columns.items():
+    for name, (y, prob) in columns.items():
+        p = prob > threshold
         out[f"{name}/tp"] = float(np.sum(y & p))
         out[f"{name}/fp"] = float(np.sum(~y & p))
         out[f"{name}/fn"] = float(np.sum(y & ~p))
         out[f"{name}/tn"] = float(np.sum(~y & ~p))
+        out[f"{name}/p_pos"] = float(prob[y].sum())
+        out[f"{name}/p_neg"] = float(prob[~y].sum())
     return out
 
 
@@ -79,7 +89,9 @@ def event_episode(model: WorldModel, env, seed: int, horizon: int) -> dict[str, 
 
 
 def scores(counts: Mapping[str, float]) -> dict[str, float]:
-    """Accuracy, recall and precision per group from pooled confusion counts (NaN if undefined)."""
+    """Accuracy, recall, precision and the mean predicted probability at steps with and without
+    the event (``mean_p_pos``, ``mean_p_neg``: how far apart the model holds them, whatever the
+    threshold) per group, from pooled counts (NaN if undefined)."""
     out: dict[str, float] = {}
     for name in EVENT_GROUPS:
         tp, fp, fn, tn = (counts.get(f"{name}/{k}", 0.0) for k in ("tp", "fp", "fn", "tn"))
@@ -88,4 +100,7 @@ def scores(counts: Mapping[str, float]) -> dict[str, float]:
         out[f"{name}/recall"] = tp / (tp + fn) if tp + fn else float("nan")
         out[f"{name}/precision"] = tp / (tp + fp) if tp + fp else float("nan")
         out[f"{name}/positives"] = tp + fn
+        p_pos, p_neg = (counts.get(f"{name}/{k}", 0.0) for k in ("p_pos", "p_neg"))
+        out[f"{name}/mean_p_pos"] = p_pos / (tp + fn) if tp + fn else float("nan")
+        out[f"{name}/mean_p_neg"] = p_neg / (fp + tn) if fp + tn else float("nan")
     return out
