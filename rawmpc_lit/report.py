@@ -46,6 +46,9 @@ EVENT_COLUMNS = {
 }
 """Columns pooled over a seed's event episodes (``rawmpc_lit.eval.events``)."""
 
+LOWER = LOWER_IS_BETTER | {c for c in EVENT_COLUMNS if c.endswith("/mean_p_neg")}
+"""Columns where the smaller value is the better one."""
+
 
 def seed_value(run: pd.DataFrame, column: str) -> float:
     """One run's value of ``column``."""
@@ -112,7 +115,7 @@ def difference(
 
 def verdict(intervals: list[tuple[float, float, float]], lower_is_better: bool = False) -> str:
     """From the intervals of ``better - other``: reproduced when every one lies on the better
-    side of 0 (above; below for a ``LOWER_IS_BETTER`` metric), contradicted when any lies on the
+    side of 0 (above; below for a ``LOWER`` metric), contradicted when any lies on the
     other side."""
     if lower_is_better:
         intervals = [(-m, -high, -low) for m, low, high in intervals]
@@ -175,7 +178,7 @@ def claim_verdicts(ablation: DictConfig, runs: dict[str, dict[int, pd.DataFrame]
             out.append({**claim, "verdict": "not run", "differences": []})
             continue
         diffs = [difference(runs[better], runs[other], metric) for other in claim["than"]]
-        lower = metric in LOWER_IS_BETTER
+        lower = metric in LOWER
         out.append({**claim, "verdict": verdict(diffs, lower), "differences": diffs})
     return out
 
@@ -187,7 +190,7 @@ def _fmt(value: float, digits: int) -> str:
 def wide_strings(table: pd.DataFrame, ablation: DictConfig, latex: bool) -> pd.DataFrame:
     """Row x (metric, ours | paper) strings: mean [95% interval], delta, best in bold."""
     best = {
-        metric: means.min() if metric in LOWER_IS_BETTER else means.max()
+        metric: means.min() if metric in LOWER else means.max()
         for metric, means in table.groupby("metric")["mean"]
     }
     out: dict[tuple[str, str], list[str]] = {}

@@ -73,6 +73,13 @@ def test_verdicts_follow_the_intervals() -> None:
 
 def fake_runs(values: dict[str, list[list[float]]]) -> dict[str, dict[int, pd.DataFrame]]:
     """Row -> seed -> a run whose routes have the given driving scores."""
+    return fake_metric_runs(values, "driving_score")
+
+
+def fake_metric_runs(
+    values: dict[str, list[list[float]]], metric: str
+) -> dict[str, dict[int, pd.DataFrame]]:
+    """Row -> seed -> a run whose routes have the given values of ``metric``."""
     runs: dict[str, dict[int, pd.DataFrame]] = {}
     for row, seeds in values.items():
         for seed, scores in enumerate(seeds):
@@ -80,7 +87,7 @@ def fake_runs(values: dict[str, list[list[float]]]) -> dict[str, dict[int, pd.Da
                 {
                     "scenario": "highway",
                     "route_seed": range(len(scores)),
-                    "metric": "driving_score",
+                    "metric": metric,
                     "value": scores,
                 }
             )
@@ -98,6 +105,23 @@ def test_cells_average_over_seeds_and_pair_differences_by_seed() -> None:
     assert mean == pytest.approx(10) and low == high == pytest.approx(10)  # the same gain each seed
     single = report.cell(fake_runs({"a": [[80, 90, 100]]})["a"], "DS")
     assert single.n == 3 and single.low < 90 < single.high  # one seed: over its routes
+
+
+def test_collision_rate_is_better_lower_in_bold_and_in_verdicts() -> None:
+    cfg = sweep_cfg("ablation=quality")
+    runs = fake_metric_runs(
+        {
+            "rawmpc": [[0, 0, 1], [0, 0, 0], [0, 1, 0]],  # 1 of 3 routes, then 0, then 1 of 3
+            "random_candidates": [[1, 1, 1], [1, 0, 1], [1, 1, 1]],
+            "proposer_alone": [[0, 1, 1], [0, 0, 0], [1, 1, 0]],
+        },
+        "collision",
+    )
+    table = report.build_table(cfg.ablation, runs)
+    body = report.wide_strings(table, cfg.ablation, latex=False)
+    assert body.loc["RaWMPC (proposals + selection)", ("Collision", "ours")].startswith("**22.2")
+    verdicts = {c["than"][0]: c["verdict"] for c in report.claim_verdicts(cfg.ablation, runs)}
+    assert verdicts["random_candidates"] == "reproduced"  # 66.7 points fewer on every seed
 
 
 def run_sweep(tmp_path: Path, *overrides: str, wait: bool = True) -> subprocess.Popen:
