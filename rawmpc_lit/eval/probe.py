@@ -2,9 +2,10 @@
 
 A diagnostic for the event heads: a fresh event decoder is trained on the frozen (target)
 encoder's state of *observed* frames of the run's replay buffer, collision frames and others
-drawn in equal numbers, and scored on the frames of held-out risky episodes (the event quality's,
-seeds 10000+). No rollout is involved, so a low AUROC here points at the representation of a
-frame, a high one at the predicted dynamics, when the world model's own event heads fail.
+drawn in equal numbers, and scored on the frames of held-out risky episodes (the event
+quality's: the run's ``eval.first_seed`` onwards, segments of its ``planner.horizon``). No
+rollout is involved, so a low AUROC here points at the representation of a frame, a high one at
+the predicted dynamics, when the world model's own event heads fail.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.nn.functional as F
+from omegaconf import OmegaConf
 from torchmetrics.functional.classification import binary_auroc
 
 from rawmpc_lit.env import make_env
@@ -24,8 +26,6 @@ from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.lit.world_model_module import WorldModelModule
 from rawmpc_lit.models.decoders import EventDecoder
 from rawmpc_lit.models.world_model import WorldModel
-
-HELD_OUT = 10_000
 
 
 @torch.no_grad()
@@ -97,8 +97,12 @@ def main(argv: list[str] | None = None) -> int:
         encode(model, buffer.bev[:n], buffer.ego[:n]),
         torch.from_numpy(buffer.events[:n, :2].max(axis=1) > 0),
     )
+    cfg = OmegaConf.load(args.run / "config.yaml")
     env = make_env(args.env)
-    episodes = [risky_episode(env, HELD_OUT + i, 10) for i in range(args.episodes)]
+    episodes = [
+        risky_episode(env, cfg.eval.first_seed + i, cfg.planner.horizon)
+        for i in range(args.episodes)
+    ]
     test = (
         encode(
             model,
