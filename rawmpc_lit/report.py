@@ -188,10 +188,12 @@ def _fmt(value: float, digits: int) -> str:
 
 
 def wide_strings(table: pd.DataFrame, ablation: DictConfig, latex: bool) -> pd.DataFrame:
-    """Row x (metric, ours | paper) strings: mean [95% interval], delta, best in bold."""
+    """Row x (metric, ours | paper) strings: mean [95% interval], delta, best in bold (when at
+    least two rows have a value)."""
     best = {
         metric: means.min() if metric in LOWER else means.max()
         for metric, means in table.groupby("metric")["mean"]
+        if means.notna().sum() > 1
     }
     out: dict[tuple[str, str], list[str]] = {}
     rows = list(dict.fromkeys(table["label"]))
@@ -204,7 +206,7 @@ def wide_strings(table: pd.DataFrame, ablation: DictConfig, latex: bool) -> pd.D
             text = _fmt(r["mean"], d)
             if np.isfinite(r["low"]):
                 text += f" [{_fmt(r['low'], d)}, {_fmt(r['high'], d)}]"
-            if np.isfinite(r["mean"]) and r["mean"] == best[column]:
+            if column in best and r["mean"] == best[column]:
                 text = f"\\textbf{{{text}}}" if latex else f"**{text}**"
             if np.isfinite(r["delta"]) and r["row"] != ablation.default:
                 text += f" ({r['delta']:+.{d}f})"

@@ -1,8 +1,15 @@
-"""Shared helpers of the tests (real episodes and presets)."""
+"""Shared helpers of the tests (real episodes, presets, killing a run midway)."""
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import time
+from collections.abc import Callable
+
 import numpy as np
+import pytest
 import torch
 from highway_env.vehicle.behavior import IDMVehicle
 
@@ -42,3 +49,22 @@ def crash_windows(history: int = 5, horizon: int = 3) -> dict[str, torch.Tensor]
             windows = episode_windows(episode, history, horizon)
             return {k: (v if k in ("seg", "mask") else v.float()) for k, v in windows.items()}
     raise RuntimeError("no seed crashed; the helper's policy no longer provokes a collision")
+
+
+def kill_when(process: subprocess.Popen, ready: Callable[[], bool], timeout: float) -> None:
+    """SIGKILL ``process``'s group (it was started with ``start_new_session``) as soon as
+    ``ready()`` holds; fail if that does not happen within ``timeout`` seconds or the process ends
+    first. The process is reaped either way."""
+    try:
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            if ready():
+                return
+            if process.poll() is not None:
+                pytest.fail(f"the process ended (rc {process.returncode}) before it was killed")
+            time.sleep(0.2)
+        pytest.fail(f"not ready to be killed within {timeout} s")
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+        process.wait()

@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import os
-import signal
 import sqlite3
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +21,7 @@ from rawmpc_lit.eval.routes import RouteTrajectory, drive_route, infractions, on
 from rawmpc_lit.eval.store import ResultStore, RouteKey
 from rawmpc_lit.evaluate import evaluate
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
-from tests.helpers import crash_env
+from tests.helpers import crash_env, kill_when
 
 
 def trajectory(events: np.ndarray, progress_end: float, termination: str | None) -> RouteTrajectory:
@@ -176,18 +174,11 @@ def test_killed_evaluation_resumes_without_losing_or_duplicating_a_route(tmp_pat
     command = [sys.executable, "-m", "rawmpc_lit.evaluate", *args, *common]
     env = {**os.environ, "PYTHONPATH": str(PROJECT_ROOT)}
     process = subprocess.Popen(command, cwd=tmp_path, env=env, start_new_session=True)
-    try:
-        deadline = time.time() + 120
-        while time.time() < deadline:
-            store = ResultStore(tmp_path / "killed.sqlite")
-            if len(store.frame(metric="driving_score")) >= 1:  # a first route is filed
-                break
-            time.sleep(0.2)
-        else:
-            pytest.fail("the evaluation filed no route in time")
-        os.killpg(process.pid, signal.SIGKILL)
-    finally:
-        process.wait()
+    kill_when(  # once a first route is filed
+        process,
+        lambda: len(ResultStore(tmp_path / "killed.sqlite").frame(metric="driving_score")) >= 1,
+        timeout=120,
+    )
     filed_before = len(ResultStore(tmp_path / "killed.sqlite").frame())
     subprocess.run(command, cwd=tmp_path, env=env, check=True)
     resumed = ResultStore(tmp_path / "killed.sqlite").frame()

@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import os
 import shutil
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +13,7 @@ import optuna
 import pandas as pd
 import pytest
 import yaml
+from helpers import kill_when
 from hydra import compose, initialize_config_dir
 from scipy import stats
 
@@ -120,6 +119,24 @@ def test_collision_rate_is_better_lower_in_bold_and_in_verdicts() -> None:
     table = report.build_table(cfg.ablation, runs)
     body = report.wide_strings(table, cfg.ablation, latex=False)
     assert body.loc["RaWMPC (proposals + selection)", ("Collision", "ours")].startswith("**22.2")
+    # Event scores only exist for the world-model row: a lone value is not "the best".
+    only = {
+        "rawmpc": {
+            seed: pd.DataFrame(
+                {
+                    "scenario": "highway",
+                    "route_seed": 0,
+                    "metric": ["kept", "any_collision/tp", "any_collision/fn"],
+                    "value": [1.0, tp, 10.0 - tp],
+                }
+            )
+            for seed, tp in enumerate([5.0, 7.0, 6.0])  # recall 0.5, 0.7, 0.6
+        }
+    }
+    alone = report.wide_strings(report.build_table(cfg.ablation, only), cfg.ablation, latex=False)
+    assert alone.loc["RaWMPC (proposals + selection)", ("any_collision/recall", "ours")] == (
+        "0.600 [0.352, 0.848]"
+    )
     verdicts = {c["than"][0]: c["verdict"] for c in report.claim_verdicts(cfg.ablation, runs)}
     assert verdicts["random_candidates"] == "reproduced"  # 66.7 points fewer on every seed
 
@@ -183,17 +200,11 @@ def test_a_killed_sweep_reruns_only_what_is_missing(tmp_path) -> None:
     args = ["ablation=horizon", "ablation.row=h1,h5,h10", "seed=0", "hydra/launcher=basic"]
     process = run_sweep(tmp_path, *args, wait=False)
     store_path = tmp_path / "sweep" / "results.sqlite"
-    try:
-        deadline = time.time() + 300
-        while time.time() < deadline and process.poll() is None:
-            if store_path.exists() and len(ResultStore(store_path).frame().run_id.unique()) >= 1:
-                break
-            time.sleep(0.5)
-        else:
-            pytest.fail("no run finished in time")
-        os.killpg(process.pid, signal.SIGKILL)
-    finally:
-        process.wait()
+    kill_when(  # once a first run is filed
+        process,
+        lambda: store_path.exists() and len(ResultStore(store_path).frame().run_id.unique()) >= 1,
+        timeout=300,
+    )
     before = ResultStore(store_path).frame()
     cache = Path(os.environ["RAWMPC_CACHE"])
     stamps = {p: p.stat().st_mtime_ns for p in cache.glob("*/*/done.json")}

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import kill_when
 from hydra import compose, initialize_config_dir
 
 from rawmpc_lit.agents.loading import random_candidate_agent, rawmpc_agent
@@ -84,14 +83,7 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path) -> None:
         start_new_session=True,
     )
     cache = Path(env["RAWMPC_CACHE"]) / "world_model_stage"
-    deadline = time.time() + 240
-    while process.poll() is None and time.time() < deadline:
-        if list(cache.glob("*/checkpoints/last.ckpt")):
-            break
-        time.sleep(0.2)
-    assert list(cache.glob("*/checkpoints/last.ckpt")), "the run never wrote a checkpoint"
-    os.killpg(process.pid, signal.SIGKILL)
-    process.wait()
+    kill_when(process, lambda: bool(list(cache.glob("*/checkpoints/last.ckpt"))), timeout=240)
     assert not list(cache.glob("*/world_model.ckpt"))  # killed mid-training
 
     finished = subprocess.run(
