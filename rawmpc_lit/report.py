@@ -42,7 +42,7 @@ log = logging.getLogger(__name__)
 EVENT_COLUMNS = {
     f"{g}/{s}"
     for g in events.EVENT_GROUPS
-    for s in ("accuracy", "recall", "precision", "mean_p_pos", "mean_p_neg")
+    for s in ("accuracy", "recall", "precision", "mean_p_pos", "mean_p_neg", "auroc")
 }
 """Columns pooled over a seed's event episodes (``rawmpc_lit.eval.events``)."""
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 from helpers import preset
 
 from rawmpc_lit.env.events import EVENT_TYPES
@@ -67,3 +68,37 @@ def test_confusion_counts_and_pooled_scores() -> None:
     # any collision: the larger of the two probabilities, 0.9 / 0.9 / 0.1 / 0.6 at its positives
     assert out["any_collision/mean_p_pos"] == pytest.approx(2.5 / 4)
     assert confusion(truth, probability, threshold=0.95)["collision_vehicle/tp"] == 0
+
+
+def test_pooled_auroc_matches_the_exact_one_and_pools_over_episodes() -> None:
+    from torchmetrics.functional.classification import binary_auroc
+
+    rng = np.random.default_rng(0)
+    truth = np.zeros((2000, 4), dtype=bool)
+    truth[:150, 0] = True
+    logits = rng.normal(-3.0, 1.5, size=(2000, 4))
+    logits[:150, 0] += 1.2  # event steps rank higher, with overlap
+    probability = 1 / (1 + np.exp(-logits))
+    exact = float(
+        binary_auroc(torch.from_numpy(probability[:, 0]), torch.from_numpy(truth[:, 0]).long())
+    )
+    whole = scores(confusion(truth, probability))["collision_vehicle/auroc"]
+    assert whole == pytest.approx(exact, abs=0.01)
+    # Two episodes' counts, summed, give the AUROC of the steps of both.
+    first, second = (
+        confusion(truth[::2], probability[::2]),
+        confusion(truth[1::2], probability[1::2]),
+    )
+    pooled = {key: first[key] + second[key] for key in first}
+    assert scores(pooled)["collision_vehicle/auroc"] == pytest.approx(whole)
+    assert np.isnan(scores(first)["collision_static/auroc"])  # no static collision: undefined
+
+
+def test_binned_auroc_known_answers() -> None:
+    from rawmpc_lit.eval.events import binned_auroc
+
+    assert binned_auroc(np.array([0, 0, 3]), np.array([5, 0, 0])) == 1.0  # all above
+    assert binned_auroc(np.array([3, 0, 0]), np.array([0, 0, 5])) == 0.0  # all below
+    assert binned_auroc(np.array([0, 4, 0]), np.array([0, 2, 0])) == 0.5  # one tied bin
+    assert binned_auroc(np.array([1, 1]), np.array([1, 1])) == 0.5
+    assert np.isnan(binned_auroc(np.array([0, 0]), np.array([1, 1])))

@@ -5,8 +5,10 @@ into the traffic; only episodes with a collision count. The world model rolls a 
 on every step of the episode out with the executed actions (padded as in training), and each
 predicted event probability of a step inside the episode is compared, at 0.5, with what
 happened. Per episode and event type the confusion counts are kept (``tp``, ``fp``, ``fn``,
-``tn``) with the summed probabilities at steps with and without the event, so that accuracy,
-recall, precision and the mean probabilities pool over any set of episodes.
+``tn``) with the summed probabilities at steps with and without the event and histograms of the
+predicted logits at those steps, so that accuracy, recall, precision, the mean probabilities and
+the AUROC (threshold-free: how well the model ranks event steps above the others) pool over any
+set of episodes.
 """
 
 from __future__ import annotations
@@ -22,6 +24,9 @@ from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.candidates import CandidateSampler
 
 EVENT_GROUPS = (*EVENT_TYPES, "any_collision")
+LOGIT_EDGES = np.linspace(-8.0, 8.0, 65)
+"""Bins of the logit histograms the AUROC is pooled from (64 bins of 0.25; logits beyond fall in
+the end bins)."""
 
 
 def risky_episode(env, seed: int, horizon: int, max_steps: int = 200) -> dict[str, np.ndarray]:
@@ -63,8 +68,9 @@ def confusion(
     truth: np.ndarray, probability: np.ndarray, threshold: float = 0.5
 ) -> dict[str, float]:
     """``<group>/tp|fp|fn|tn`` at ``threshold`` for each event type and for any collision (its
-    probability: the larger of the two collisions'), and ``<group>/p_pos|p_neg``, the summed
-    probability over the steps with and without the event."""
+    probability: the larger of the two collisions'), ``<group>/p_pos|p_neg``, the summed
+    probability over the steps with and without the event, and ``<group>/hist_pos|hist_neg/<j>``,
+    how many of those steps have their logit in bin ``j`` of ``LOGIT_EDGES``."""
     columns = {name: (truth[:, j], probability[:, j]) for j, name in enumerate(EVENT_TYPES)}
     columns["any_collision"] = (truth[:, :2].any(axis=1), probability[:, :2].max(axis=1))
     out: dict[str, float] = {}
@@ -76,7 +82,22 @@ def confusion(
         out[f"{name}/tn"] = float(np.sum(~y & ~p))
         out[f"{name}/p_pos"] = float(prob[y].sum())
         out[f"{name}/p_neg"] = float(prob[~y].sum())
+        clipped = np.clip(prob, 1e-7, 1 - 1e-7)
+        logit = np.clip(np.log(clipped) - np.log1p(-clipped), LOGIT_EDGES[0], LOGIT_EDGES[-1])
+        for side, steps in (("pos", y), ("neg", ~y)):
+            counts, _ = np.histogram(logit[steps], bins=LOGIT_EDGES)
+            out.update({f"{name}/hist_{side}/{j}": float(c) for j, c in enumerate(counts)})
     return out
+
+
+def binned_auroc(positives: np.ndarray, negatives: np.ndarray) -> float:
+    """AUROC from histograms over the same ordered bins: the chance that a random positive step
+    ranks above a random negative one, ties within a bin counted half (NaN without both)."""
+    total = positives.sum() * negatives.sum()
+    if not total:
+        return float("nan")
+    below = np.cumsum(negatives) - negatives
+    return float((positives * (below + 0.5 * negatives)).sum() / total)
 
 
 def event_episode(model: WorldModel, env, seed: int, horizon: int) -> dict[str, float]:
@@ -89,9 +110,9 @@ def event_episode(model: WorldModel, env, seed: int, horizon: int) -> dict[str, 
 
 
 def scores(counts: Mapping[str, float]) -> dict[str, float]:
-    """Accuracy, recall, precision and the mean predicted probability at steps with and without
+    """Accuracy, recall, precision, the mean predicted probability at steps with and without
     the event (``mean_p_pos``, ``mean_p_neg``: how far apart the model holds them, whatever the
-    threshold) per group, from pooled counts (NaN if undefined)."""
+    threshold) and the AUROC per group, from pooled counts (NaN if undefined)."""
     out: dict[str, float] = {}
     for name in EVENT_GROUPS:
         tp, fp, fn, tn = (counts.get(f"{name}/{k}", 0.0) for k in ("tp", "fp", "fn", "tn"))
@@ -103,4 +124,11 @@ def scores(counts: Mapping[str, float]) -> dict[str, float]:
         p_pos, p_neg = (counts.get(f"{name}/{k}", 0.0) for k in ("p_pos", "p_neg"))
         out[f"{name}/mean_p_pos"] = p_pos / (tp + fn) if tp + fn else float("nan")
         out[f"{name}/mean_p_neg"] = p_neg / (fp + tn) if fp + tn else float("nan")
+        bins = range(len(LOGIT_EDGES) - 1)
+        out[f"{name}/auroc"] = binned_auroc(
+            *(
+                np.array([counts.get(f"{name}/hist_{side}/{j}", 0.0) for j in bins])
+                for side in ("pos", "neg")
+            )
+        )
     return out
