@@ -1,31 +1,44 @@
 """``python -m rawmpc_lit.eval.probe --run DIR``: does the world model's encoder see a collision?
 
-A diagnostic for the event heads: a fresh event decoder is trained on the frozen (target)
-encoder's state of *observed* frames of the run's replay buffer, collision frames and others
-drawn in equal numbers, and scored on the frames of held-out risky episodes (the event
-quality's: the run's ``eval.first_seed`` onwards, segments of its ``planner.horizon``). No
-rollout is involved, so a low AUROC here points at the representation of a frame, a high one at
-the predicted dynamics, when the world model's own event heads fail.
+A diagnostic for the event heads. Two classifiers learn "a collision happened on the way into this
+frame" from the *observed* frames of the run's replay buffer (collision frames and others drawn in
+equal numbers) and are scored on the frames of held-out risky episodes (the event quality's: the
+run's ``eval.first_seed`` onwards, segments of its ``planner.horizon``):
+
+- ``encoder``: a fresh event decoder on the frozen (target) encoder's state of each frame;
+- ``raw_bev``: a small CNN (the BC agent's ``DrivingEncoder``) trained end to end on the raw BEV
+  and ego vector, the same frames and labels: how far the data alone goes.
+
+No rollout is involved. When the world model's own event heads fail: a low ``encoder`` AUROC with
+a high ``raw_bev`` one points at the representation of a frame, two low ones at the data (too few
+or unlike the held-out collisions), two high ones at the predicted dynamics.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from omegaconf import OmegaConf
+from torch import nn
 from torchmetrics.functional.classification import binary_auroc
 
+from rawmpc_lit.agents.bc import DrivingEncoder
 from rawmpc_lit.env import make_env
 from rawmpc_lit.eval.events import risky_episode
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.lit.world_model_module import WorldModelModule
 from rawmpc_lit.models.decoders import EventDecoder
 from rawmpc_lit.models.world_model import WorldModel
+
+
+def _tensor(array: np.ndarray) -> torch.Tensor:
+    return torch.from_numpy(np.asarray(array, dtype=np.float32))
 
 
 @torch.no_grad()
@@ -39,21 +52,20 @@ def encode(model: WorldModel, bev: np.ndarray, ego: np.ndarray, batch: int = 256
     return torch.cat(parts)
 
 
-def probe(
-    model: WorldModel,
-    train: tuple[torch.Tensor, torch.Tensor],
-    test: tuple[torch.Tensor, torch.Tensor],
+def fit_classifier(
+    logits: Callable[..., torch.Tensor],
+    parameters: Iterable[nn.Parameter],
+    train: tuple[tuple[torch.Tensor, ...], torch.Tensor],
+    test: tuple[tuple[torch.Tensor, ...], torch.Tensor],
     steps: int = 600,
     batch: int = 64,
     seed: int = 0,
 ) -> dict[str, float]:
-    """Train a fresh ``EventDecoder``'s collision output on ``train`` (states, boolean labels),
-    half of each batch positives; score it on ``test``."""
+    """Train ``logits(*inputs)`` on ``train`` (inputs, boolean labels), half of each batch
+    positives; score it on ``test``."""
     generator = torch.Generator().manual_seed(seed)
-    torch.manual_seed(seed)
-    head = EventDecoder(model.cfg)
-    optimizer = torch.optim.Adam(head.parameters(), lr=1e-3)
-    states, labels = train
+    optimizer = torch.optim.Adam(parameters, lr=1e-3)
+    inputs, labels = train
     positives, negatives = torch.nonzero(labels).flatten(), torch.nonzero(~labels).flatten()
     if not len(positives) or not len(negatives):
         raise ValueError("the training frames need both collision and other frames")
@@ -65,14 +77,15 @@ def probe(
                 negatives[torch.randint(len(negatives), (batch - half,), generator=generator)],
             ]
         )
-        logits = head(states[index], None)[:, :2].max(dim=1).values
-        loss = F.binary_cross_entropy_with_logits(logits, labels[index].float())
+        loss = F.binary_cross_entropy_with_logits(
+            logits(*(x[index] for x in inputs)), labels[index].float()
+        )
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-    test_states, test_labels = test
+    test_inputs, test_labels = test
     with torch.no_grad():
-        p = torch.sigmoid(head(test_states, None)[:, :2].max(dim=1).values)
+        p = torch.sigmoid(torch.cat([logits(*chunk) for chunk in _chunks(test_inputs)]))
     return {
         "auroc": float(binary_auroc(p, test_labels.long())),
         "mean_p_pos": float(p[test_labels].mean()),
@@ -81,6 +94,51 @@ def probe(
         "test_positives": int(test_labels.sum()),
         "test_frames": len(test_labels),
     }
+
+
+def _chunks(inputs: tuple[torch.Tensor, ...], size: int = 256):
+    for i in range(0, len(inputs[0]), size):
+        yield tuple(x[i : i + size] for x in inputs)
+
+
+def encoder_probe(
+    model: WorldModel,
+    train: tuple[torch.Tensor, torch.Tensor],
+    test: tuple[torch.Tensor, torch.Tensor],
+    steps: int = 600,
+    seed: int = 0,
+) -> dict[str, float]:
+    """A fresh ``EventDecoder``'s collision output on frozen states ``(n, S, d)``."""
+    torch.manual_seed(seed)
+    head = EventDecoder(model.cfg)
+    return fit_classifier(
+        lambda states: head(states, None)[:, :2].max(dim=1).values,
+        head.parameters(),
+        ((train[0],), train[1]),
+        ((test[0],), test[1]),
+        steps,
+        seed=seed,
+    )
+
+
+def raw_probe(
+    train: tuple[tuple[torch.Tensor, torch.Tensor], torch.Tensor],
+    test: tuple[tuple[torch.Tensor, torch.Tensor], torch.Tensor],
+    steps: int = 600,
+    seed: int = 0,
+) -> dict[str, float]:
+    """A ``DrivingEncoder`` and a linear output, trained end to end on ``(bev, ego)`` frames."""
+    torch.manual_seed(seed)
+    encoder = DrivingEncoder(train[0][0].shape[1])
+    output = nn.Linear(encoder.features, 1)
+    return fit_classifier(
+        lambda bev, ego: output(encoder(bev, ego))[:, 0],
+        [*encoder.parameters(), *output.parameters()],
+        train,
+        test,
+        steps,
+        seed=seed,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -93,25 +151,32 @@ def main(argv: list[str] | None = None) -> int:
     model = WorldModelModule.load_from_checkpoint(args.run / "world_model.ckpt").model.eval()
     buffer = ReplayBuffer.load(args.run / "buffer.npz")
     n = len(buffer)
-    train = (
-        encode(model, buffer.bev[:n], buffer.ego[:n]),
-        torch.from_numpy(buffer.events[:n, :2].max(axis=1) > 0),
-    )
+    labels = torch.from_numpy(buffer.events[:n, :2].max(axis=1) > 0)
     cfg = OmegaConf.load(args.run / "config.yaml")
     env = make_env(args.env)
     episodes = [
         risky_episode(env, cfg.eval.first_seed + i, cfg.planner.horizon)
         for i in range(args.episodes)
     ]
-    test = (
-        encode(
-            model,
-            np.concatenate([e["bev"] for e in episodes]),
-            np.concatenate([e["ego"] for e in episodes]),
-        ),
-        torch.from_numpy(np.concatenate([e["events"][:, :2].max(axis=1) > 0 for e in episodes])),
+    test_bev = np.concatenate([e["bev"] for e in episodes])
+    test_ego = np.concatenate([e["ego"] for e in episodes])
+    test_labels = torch.from_numpy(
+        np.concatenate([e["events"][:, :2].max(axis=1) > 0 for e in episodes])
     )
-    print(json.dumps(probe(model, train, test, args.steps), indent=2))
+    frames = [
+        (_tensor(buffer.bev[:n]), _tensor(buffer.ego[:n])),
+        (_tensor(test_bev), _tensor(test_ego)),
+    ]
+    results = {
+        "encoder": encoder_probe(
+            model,
+            (encode(model, buffer.bev[:n], buffer.ego[:n]), labels),
+            (encode(model, test_bev, test_ego), test_labels),
+            args.steps,
+        ),
+        "raw_bev": raw_probe((frames[0], labels), (frames[1], test_labels), args.steps),
+    }
+    print(json.dumps(results, indent=2))
     return 0
 
 
