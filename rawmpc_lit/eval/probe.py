@@ -163,10 +163,8 @@ def main(argv: list[str] | None = None) -> int:
     test_labels = torch.from_numpy(
         np.concatenate([e["events"][:, :2].max(axis=1) > 0 for e in episodes])
     )
-    frames = [
-        (_tensor(buffer.bev[:n]), _tensor(buffer.ego[:n])),
-        (_tensor(test_bev), _tensor(test_ego)),
-    ]
+    train_frames = (_tensor(buffer.bev[:n]), _tensor(buffer.ego[:n]))
+    test_frames = (_tensor(test_bev), _tensor(test_ego))
     results = {
         "encoder": encoder_probe(
             model,
@@ -174,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
             (encode(model, test_bev, test_ego), test_labels),
             args.steps,
         ),
-        "raw_bev": raw_probe((frames[0], labels), (frames[1], test_labels), args.steps),
+        "raw_bev": raw_probe((train_frames, labels), (test_frames, test_labels), args.steps),
     }
     print(json.dumps(results, indent=2))
     return 0
