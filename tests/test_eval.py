@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import crash_env, kill_when
 from hydra import compose, initialize_config_dir
 
 from rawmpc_lit.agents.privileged import IDMAgent
@@ -21,7 +22,6 @@ from rawmpc_lit.eval.routes import RouteTrajectory, drive_route, infractions, on
 from rawmpc_lit.eval.store import ResultStore, RouteKey
 from rawmpc_lit.evaluate import evaluate
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
-from tests.helpers import crash_env, kill_when
 
 
 def trajectory(events: np.ndarray, progress_end: float, termination: str | None) -> RouteTrajectory:
