@@ -29,7 +29,7 @@ from torch import nn
 from torchmetrics.functional.classification import binary_auroc
 
 from rawmpc_lit.agents.bc import DrivingEncoder
-from rawmpc_lit.env import make_env
+from rawmpc_lit.env import make_env, make_env_from_cfg
 from rawmpc_lit.eval.events import risky_episode
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.lit.world_model_module import WorldModelModule
@@ -144,7 +144,11 @@ def raw_probe(
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rawmpc_lit.eval.probe", description=__doc__)
     parser.add_argument("--run", type=Path, required=True, help="a finished training run dir")
-    parser.add_argument("--env", default="rawmpc/highway-v0", help="scenario of the risky episodes")
+    parser.add_argument(
+        "--env",
+        help="scenario id of the risky episodes (default: the run's own scenario and config; "
+        "another scenario gets the run's observation settings)",
+    )
     parser.add_argument("--episodes", type=int, default=30, help="held-out risky episodes")
     parser.add_argument("--steps", type=int, default=600)
     args = parser.parse_args(argv)
@@ -153,7 +157,12 @@ def main(argv: list[str] | None = None) -> int:
     n = len(buffer)
     labels = torch.from_numpy(buffer.events[:n, :2].max(axis=1) > 0)
     cfg = OmegaConf.load(args.run / "config.yaml")
-    env = make_env(args.env)
+    env_cfg = OmegaConf.to_container(cfg.env, resolve=True)
+    env = (
+        make_env(args.env, {"observation": env_cfg["config"]["observation"]})
+        if args.env
+        else make_env_from_cfg(env_cfg)
+    )
     episodes = [
         risky_episode(env, cfg.eval.first_seed + i, cfg.planner.horizon)
         for i in range(args.episodes)
