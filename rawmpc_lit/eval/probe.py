@@ -42,14 +42,11 @@ def _tensor(array: np.ndarray) -> torch.Tensor:
 
 
 @torch.no_grad()
-def encode(model: WorldModel, bev: np.ndarray, ego: np.ndarray, batch: int = 256) -> torch.Tensor:
+def encode(model: WorldModel, bev: torch.Tensor, ego: torch.Tensor) -> torch.Tensor:
     """The target encoder's state tokens ``(n, S, d)`` of single frames."""
-    parts = []
-    for i in range(0, len(bev), batch):
-        b = torch.from_numpy(np.asarray(bev[i : i + batch], dtype=np.float32))[:, None]
-        e = torch.from_numpy(np.asarray(ego[i : i + batch], dtype=np.float32))[:, None]
-        parts.append(model.target_encoder(b, e)[:, 0])
-    return torch.cat(parts)
+    return torch.cat(
+        [model.target_encoder(b[:, None], e[:, None])[:, 0] for b, e in _chunks((bev, ego))]
+    )
 
 
 def fit_classifier(
@@ -167,18 +164,16 @@ def main(argv: list[str] | None = None) -> int:
         risky_episode(env, cfg.eval.first_seed + i, cfg.planner.horizon)
         for i in range(args.episodes)
     ]
-    test_bev = np.concatenate([e["bev"] for e in episodes])
-    test_ego = np.concatenate([e["ego"] for e in episodes])
     test_labels = torch.from_numpy(
         np.concatenate([e["events"][:, :2].max(axis=1) > 0 for e in episodes])
     )
     train_frames = (_tensor(buffer.bev[:n]), _tensor(buffer.ego[:n]))
-    test_frames = (_tensor(test_bev), _tensor(test_ego))
+    test_frames = tuple(_tensor(np.concatenate([e[k] for e in episodes])) for k in ("bev", "ego"))
     results = {
         "encoder": encoder_probe(
             model,
-            (encode(model, buffer.bev[:n], buffer.ego[:n]), labels),
-            (encode(model, test_bev, test_ego), test_labels),
+            (encode(model, *train_frames), labels),
+            (encode(model, *test_frames), test_labels),
             args.steps,
         ),
         "raw_bev": raw_probe((train_frames, labels), (test_frames, test_labels), args.steps),
