@@ -42,8 +42,13 @@ proposer:
   contrastive_weight: 0.1
   tau: 0.3
   lr: 1.0e-3
-  steps: 300
+  states: 4800          # replay-buffer states labelled once by the frozen world model
+  steps: 3000           # optimisation steps over the labelled states
+  val_share: 0.1        # of the labelled states, held out to score the fit (summary.json)
   batch_size: 16
+
+imagination:
+  steps: 300            # actor-critic steps in the world model's imagination (agent=mbrl)
 
 hydra:
   run:

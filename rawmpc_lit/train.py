@@ -6,7 +6,8 @@ under ``cache_dir`` by the hash of the config keys it depends on (and of the sta
 runs that differ only elsewhere (evaluation settings, a later stage) reuse them; see ``run``.
 RaWMPC's stages are warm-up -> interactive world-model training (``world_model_stage``: the world
 model's ``checkpoints/`` and ``buffer.npz``, from which a killed stage resumes, then
-``world_model.ckpt``) and self-evaluation distillation (``proposer_stage``: ``proposer.ckpt``).
+``world_model.ckpt``) and self-evaluation distillation (``proposer_stage``: ``labels.pt``, the
+labelled states, then ``proposer.ckpt``).
 
 ``run_dir`` receives links to every artifact and to each stage's training curves
 (``logs/<stage>``), the resolved ``config.yaml`` and ``summary.json`` (each stage's statistics,
@@ -25,11 +26,11 @@ import hydra
 import lightning as L
 from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
-from torch.utils.data import DataLoader
 
 from rawmpc_lit.agents.interaction import RiskAwareInteraction
 from rawmpc_lit.hashing import config_hash
-from rawmpc_lit.lit.interaction_data import InteractionDataModule, OnlineCollection, WindowStream
+from rawmpc_lit.lit.interaction_data import InteractionDataModule, OnlineCollection
+from rawmpc_lit.lit.proposer_data import ProposerDataModule
 from rawmpc_lit.lit.proposer_module import ProposerModule
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.lit.world_model_module import WorldModelModule
@@ -118,36 +119,35 @@ def world_model_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
 
 @stage("proposer", "trainer", "planner.horizon", "planner.event_weights", "seed")
 def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
-    """Self-evaluation distillation of the cVAE proposer from the frozen world model (Sec. 3.3)."""
+    """Self-evaluation distillation of the cVAE proposer from the frozen world model (Sec. 3.3):
+    ``proposer.states`` buffer states labelled once, then ``proposer.steps`` optimisation steps
+    over them."""
     p = cfg.proposer
     world_model = WorldModelModule.load_from_checkpoint(run_dir / "world_model.ckpt").model
-    buffer = ReplayBuffer.load(run_dir / "buffer.npz")
-    module = ProposerModule(
+    data = ProposerDataModule(
         world_model,
         cfg.planner.event_weights,
+        ReplayBuffer.load(run_dir / "buffer.npz"),
         horizon=cfg.planner.horizon,
+        states=p.states,
+        steps=p.steps,
+        batch_size=p.batch_size,
         supervision=p.supervision,
-        latent=p.latent,
         num_samples=p.num_samples,
         negatives=p.negatives,
+        seed=cfg.seed,
+        labels_path=run_dir / "labels.pt",
+        val_share=p.val_share,
+    )
+    module = ProposerModule(
+        world_model,
+        horizon=cfg.planner.horizon,
+        latent=p.latent,
         beta_max=p.beta_max,
         contrastive_weight=p.contrastive_weight,
         tau=p.tau,
         lr=p.lr,
         max_steps=p.steps,
-        seed=cfg.seed,
-    )
-    h = world_model.cfg.history
-    expert = p.supervision == "expert"
-    length = h + cfg.planner.horizon if expert else h
-    stream = WindowStream(
-        buffer,
-        p.batch_size,
-        length,
-        p.steps,
-        cfg.seed,
-        warmup_only=expert,
-        padded_history=None if expert else h,  # every state, as the agent meets them
     )
     trainer = L.Trainer(
         accelerator=cfg.trainer.accelerator,
@@ -157,10 +157,16 @@ def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         logger=make_logger(cfg, run_dir, "proposer"),
         enable_checkpointing=False,
         enable_model_summary=False,
+        num_sanity_val_steps=0,
     )
-    trainer.fit(module, DataLoader(stream, batch_size=None))
+    trainer.fit(module, datamodule=data)
     trainer.save_checkpoint(run_dir / "proposer.ckpt")
-    return {"steps": p.steps}
+    validation = {
+        name.split("/", 1)[1]: float(value)
+        for name, value in trainer.callback_metrics.items()
+        if name.startswith("proposer/val_")
+    }
+    return {"states": p.states, "steps": p.steps, **validation}
 
 
 BOOKKEEPING = frozenset({"config.yaml", "done.json", "summary.json", ".lock"})

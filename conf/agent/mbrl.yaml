@@ -7,8 +7,8 @@ agent:
     - rawmpc_lit.train.world_model_stage
     - rawmpc_lit.lit.imagination_module.train_mbrl
   build: rawmpc_lit.agents.mbrl.build_mbrl        # fn(cfg, run_dir) -> Agent
-  steps: ${proposer.steps}         # optimisation steps, sized by the scale preset through the
-                                   # proposer's (smoke 3, laptop 150, paper 20000)
+  steps: ${imagination.steps}      # optimisation steps, sized by the scale preset
+                                   # (smoke 3, laptop 60, paper 20000)
   batch_size: ${train.batch_size}  # imagined start states per step (smoke 4, laptop/paper 16/64)
   gamma: 0.95           # discount (the imagined horizon is planner.horizon)
   lam: 0.95             # lambda of the lambda-returns

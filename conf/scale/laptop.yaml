@@ -15,8 +15,11 @@ train:
   lr: 1.0e-3            # the paper's 1e-4 -> 1e-5 is for ~10^5 steps; 400 steps need larger ones
   lr_min: 1.0e-4
 proposer:
-  steps: 60             # each step ranks 50 candidates x batch with the world model
-  batch_size: 8
+  states: 480           # each labelled by ranking 50 candidates with the world model (the cost)
+  steps: 1000           # fitting the cVAE to the labels is cheap
+  batch_size: 16
+imagination:
+  steps: 60
 eval:
   routes: 3             # x 8 scenarios per agent
   pdms: {routes: 2}

@@ -14,8 +14,11 @@ train:
   batch_size: 64
   capacity: 10000
 proposer:
+  states: 20000
   steps: 20000
   batch_size: 64
+imagination:
+  steps: 20000
 eval:
   routes: 25            # x 8 scenarios: 200 routes per agent (Bench2Drive has 220)
   pdms: {routes: 10}

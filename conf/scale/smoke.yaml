@@ -18,8 +18,11 @@ train:
   capacity: 500
 proposer:
   num_samples: 10
+  states: 8
   steps: 3
   batch_size: 4
+imagination:
+  steps: 3
 eval:
   scenarios: [highway]
   routes: 1

@@ -44,7 +44,7 @@ def rawmpc_agent(run_dir: Path, replan_every: int = 1, seed: int = 0, **planner)
     run's planner config (e.g. ``action_selection=False``)."""
     p, world_model = _parts(run_dir, planner)
     proposer = ProposerModule.load_from_checkpoint(
-        Path(run_dir) / "proposer.ckpt", world_model=world_model, weights=p["event_weights"]
+        Path(run_dir) / "proposer.ckpt", world_model=world_model
     ).proposer
     return _agent(
         world_model, proposer_proposals(proposer, p["num_candidates"], seed), p, replan_every

@@ -211,8 +211,8 @@ class ImaginationModule(L.LightningModule):
 def train_mbrl(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """The MBRL stage: the actor-critic in the imagination of the run's frozen world model.
 
-    ``cfg.agent.steps`` optimisation steps (``conf/agent/mbrl.yaml`` ties them to the scale
-    preset's ``proposer.steps``), each on ``cfg.agent.batch_size`` start states imagined
+    ``cfg.agent.steps`` optimisation steps (``conf/agent/mbrl.yaml`` takes them from the scale
+    preset's ``imagination.steps``), each on ``cfg.agent.batch_size`` start states imagined
     ``cfg.planner.horizon`` steps ahead. Writes ``run_dir/mbrl.ckpt``.
     """
     a = cfg.agent

@@ -1,0 +1,196 @@
+"""The proposer's training set: replay-buffer states labelled once (paper Sec. 3.3).
+
+Pseudo-labels come from the frozen world model: for each state, ``num_samples`` smooth
+candidates are rolled out and scored with the risk-aware cost (Eq. 6); the cheapest is the
+positive ``A+`` and the ``negatives`` costliest are the negatives. Labelling is what costs (one
+world-model rollout per candidate), fitting the cVAE to the labels is cheap, so the states are
+labelled once and the proposer then takes as many optimisation steps over them as its budget
+allows (``proposer.states`` and ``proposer.steps``). The ``expert`` supervision (Table 6) labels
+warm-up windows with the IDM/MOBIL driver's executed actions instead, with no negatives.
+
+A share of the labelled states (``val_share``) is held out: the proposer is scored on them
+(``ProposerModule.validation_step``), not trained. The labels are written to ``labels.pt`` in the
+stage directory, so a killed stage does not label again.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, IterableDataset
+from tqdm.auto import tqdm
+
+from rawmpc_lit.lit.replay import ReplayBuffer
+from rawmpc_lit.models.world_model import WorldModel
+from rawmpc_lit.planning.candidates import CandidateSampler
+from rawmpc_lit.planning.cost import risk_aware_cost
+from rawmpc_lit.planning.predictors import History, LearnedPredictor
+
+SUPERVISIONS = ("pos_neg", "positive_only", "expert")
+LABEL_CHUNK = 16
+"""States labelled per world-model call."""
+
+
+def pseudo_labels(
+    world_model: WorldModel,
+    weights: Mapping[str, float],
+    history: History,
+    candidates: torch.Tensor,
+    negatives: int,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``A+`` ``(B, H, 3)`` and the ``negatives`` costliest ``(B, K, H, 3)`` of ``candidates``
+    ``(B, N, H, 3)``, ranked by the frozen world model's risk-aware cost from ``history``."""
+    predictor = LearnedPredictor(world_model)
+    prediction = predictor.predict_candidates(history, candidates)
+    costs = risk_aware_cost(
+        predictor.goal(history), prediction.displacement, prediction.events, weights
+    ).total
+    order = torch.argsort(costs, dim=1)
+    rows = torch.arange(candidates.shape[0], device=costs.device)[:, None]
+    return candidates[rows[:, 0], order[:, 0]], candidates[rows, order[:, -negatives:]]
+
+
+def label_states(
+    world_model: WorldModel,
+    weights: Mapping[str, float],
+    buffer: ReplayBuffer,
+    states: int,
+    horizon: int,
+    supervision: str = "pos_neg",
+    num_samples: int = 50,
+    negatives: int = 5,
+    seed: int = 0,
+    progress: bool = True,
+    device: torch.device | str = "cpu",
+) -> dict[str, torch.Tensor]:
+    """``states`` states drawn uniformly from ``buffer`` (every frame, its history padded as the
+    agent's is), each with its labels: ``bev`` ``(S, C, H, W)`` and ``ego`` ``(S, 7)`` of the
+    current frame, ``positive`` ``(S, H, 3)`` and, for ``pos_neg``, ``negatives``
+    ``(S, K, H, 3)``. ``expert``: windows of the warm-up clips, their executed actions. The world
+    model ranks on ``device``; the labels are kept on the CPU."""
+    if supervision not in SUPERVISIONS:
+        raise ValueError(f"unknown supervision {supervision!r}; choose one of {SUPERVISIONS}")
+    if states < 1:
+        raise ValueError(f"states must be >= 1, got {states}")
+    h = world_model.cfg.history
+    rng = np.random.default_rng(seed)
+    sampler = CandidateSampler()
+    parts: dict[str, list[torch.Tensor]] = {"bev": [], "ego": [], "positive": []}
+    if supervision == "pos_neg":
+        parts["negatives"] = []
+    for start in tqdm(range(0, states, LABEL_CHUNK), desc="label", disable=not progress):
+        size = min(LABEL_CHUNK, states - start)
+        if supervision == "expert":
+            window = buffer.sample(size, h + horizon, rng, warmup_only=True)
+            positive = window["actions"][:, h - 1 : h - 1 + horizon]
+        else:
+            window = buffer.sample(size, h, rng, padded_history=h)
+            history = History(
+                *(window[key].to(device) for key in ("bev", "ego")),
+                window["actions"][:, : h - 1].to(device),
+            )
+            candidates = np.stack([sampler.sample(num_samples, horizon, rng) for _ in range(size)])
+            positive, negative = pseudo_labels(
+                world_model.to(device),
+                weights,
+                history,
+                torch.from_numpy(candidates).to(device),
+                negatives,
+            )
+            positive = positive.cpu()
+            if "negatives" in parts:
+                parts["negatives"].append(negative.cpu())
+        parts["bev"].append(window["bev"][:, h - 1].half())
+        parts["ego"].append(window["ego"][:, h - 1])
+        parts["positive"].append(positive)
+    return {key: torch.cat(value) for key, value in parts.items()}
+
+
+class LabelledBatches(IterableDataset):
+    """``steps`` batches of labelled states, drawn uniformly with replacement."""
+
+    def __init__(self, labels: Mapping[str, torch.Tensor], batch: int, steps: int, seed: int):
+        self.labels, self.batch, self.steps = labels, batch, steps
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def __len__(self) -> int:
+        return self.steps
+
+    def __iter__(self) -> Iterator[dict[str, torch.Tensor]]:
+        size = len(self.labels["positive"])
+        for _ in range(self.steps):
+            index = torch.randint(size, (self.batch,), generator=self.generator)
+            yield {key: value[index] for key, value in self.labels.items()}
+
+
+class ProposerDataModule(L.LightningDataModule):
+    """Labels ``states`` buffer states with the frozen world model (or reads ``labels_path``
+    if an earlier run wrote it), then serves ``steps`` batches of ``batch_size`` of them; the last
+    ``val_share`` of the states (at least one) are the validation batch instead."""
+
+    def __init__(
+        self,
+        world_model: WorldModel,
+        weights: Mapping[str, float],
+        buffer: ReplayBuffer,
+        horizon: int,
+        states: int,
+        steps: int,
+        batch_size: int,
+        supervision: str = "pos_neg",
+        num_samples: int = 50,
+        negatives: int = 5,
+        seed: int = 0,
+        labels_path: Path | None = None,
+        val_share: float = 0.1,
+    ) -> None:
+        super().__init__()
+        if not 0.0 < val_share < 1.0 or states < 2:
+            raise ValueError(f"need states >= 2 and 0 < val_share < 1, got {states}, {val_share}")
+        self.world_model, self.weights, self.buffer = world_model, dict(weights), buffer
+        self.horizon, self.states, self.steps, self.batch_size = horizon, states, steps, batch_size
+        self.supervision, self.num_samples, self.negatives = supervision, num_samples, negatives
+        self.seed, self.labels_path = seed, labels_path
+        self.validation = max(1, round(val_share * states))
+        self.labels: dict[str, torch.Tensor] | None = None
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.labels is not None:
+            return
+        path = self.labels_path
+        if path is not None and path.exists():
+            self.labels = torch.load(path, weights_only=True)
+            return
+        device = self.trainer.strategy.root_device if self.trainer is not None else "cpu"
+        self.labels = label_states(
+            self.world_model,
+            self.weights,
+            self.buffer,
+            self.states,
+            self.horizon,
+            self.supervision,
+            self.num_samples,
+            self.negatives,
+            self.seed,
+            device=device,
+        )
+        if path is not None:
+            partial = path.with_suffix(".partial")
+            torch.save(self.labels, partial)
+            partial.replace(path)
+
+    def _split(self, validation: bool) -> dict[str, torch.Tensor]:
+        assert self.labels is not None, "setup() labels the states first"
+        part = slice(-self.validation, None) if validation else slice(None, -self.validation)
+        return {key: value[part] for key, value in self.labels.items()}
+
+    def train_dataloader(self) -> DataLoader:
+        stream = LabelledBatches(self._split(False), self.batch_size, self.steps, self.seed)
+        return DataLoader(stream, batch_size=None)
+
+    def val_dataloader(self) -> DataLoader:
+        return DataLoader([self._split(True)], batch_size=None)

@@ -1,0 +1,176 @@
+"""The proposer's training set: pseudo-labels from the world model's cost, labelled once and kept;
+and a proposer trained on them that proposes per state what its labels say."""
+
+from __future__ import annotations
+
+import lightning as L
+import numpy as np
+import pytest
+import torch
+from helpers import preset
+
+from rawmpc_lit.lit import proposer_data
+from rawmpc_lit.lit.proposer_data import (
+    LabelledBatches,
+    ProposerDataModule,
+    label_states,
+    pseudo_labels,
+)
+from rawmpc_lit.lit.proposer_module import ProposerModule
+from rawmpc_lit.lit.replay import ReplayBuffer
+from rawmpc_lit.models.world_model import WorldModel
+from rawmpc_lit.planning.cost import risk_aware_cost
+from rawmpc_lit.planning.predictors import History, LearnedPredictor
+
+WEIGHTS = {
+    "collision_vehicle": 30.0,
+    "collision_static": 30.0,
+    "off_road": 10.0,
+    "rule_violation": 15.0,
+}
+
+
+def world_model() -> WorldModel:
+    torch.manual_seed(0)
+    return WorldModel(preset("smoke")).eval()
+
+
+def buffer(episodes: int = 3, length: int = 12) -> ReplayBuffer:
+    """Episodes whose executed action at step ``t`` of episode ``e`` is ``(0, t/20, e/10)``; the
+    first one is a warm-up clip."""
+    rng = np.random.default_rng(0)
+    out = ReplayBuffer(capacity=100)
+    for e in range(episodes):
+        steps = np.arange(length)
+        actions = np.stack([np.zeros(length), steps / 20, np.full(length, e / 10)], axis=1)
+        out.add(
+            e,
+            {
+                "bev": rng.random((length, 5, 64, 64)).astype(np.float32),
+                "seg": np.zeros((length, 64, 64), dtype=np.uint8),
+                "ego": rng.normal(size=(length, 7)).astype(np.float32),
+                "events": np.zeros((length, 4), dtype=np.float32),
+                "actions": actions.astype(np.float32),
+            },
+            warmup=e == 0,
+        )
+    return out
+
+
+def test_pseudo_labels_are_the_cheapest_and_the_costliest_candidates() -> None:
+    model, h = world_model(), 5
+    torch.manual_seed(1)
+    history = History(torch.rand(2, h, 5, 64, 64), torch.randn(2, h, 7), torch.rand(2, h - 1, 3))
+    candidates = torch.rand(2, 12, 3, 3)
+    positive, negatives = pseudo_labels(model, WEIGHTS, history, candidates, negatives=4)
+    predictor = LearnedPredictor(model)
+    prediction = predictor.predict_candidates(history, candidates)
+    costs = risk_aware_cost(
+        predictor.goal(history), prediction.displacement, prediction.events, WEIGHTS
+    ).total
+    for b in range(2):
+        torch.testing.assert_close(positive[b], candidates[b, costs[b].argmin()])
+        worst = set(costs[b].argsort()[-4:].tolist())
+        chosen = {int((candidates[b] == n).all(dim=(1, 2)).nonzero()) for n in negatives[b]}
+        assert chosen == worst
+    assert not positive.is_inference() and not negatives.is_inference()
+
+
+def test_labelled_states_shapes_and_expert_positives_are_the_executed_actions() -> None:
+    model, data = world_model(), buffer()
+    labels = label_states(model, WEIGHTS, data, 20, 3, num_samples=6, negatives=2, progress=False)
+    assert labels["bev"].shape == (20, 5, 64, 64) and labels["ego"].shape == (20, 7)
+    assert labels["positive"].shape == (20, 3, 3) and labels["negatives"].shape == (20, 2, 3, 3)
+    assert labels["positive"][..., 0].abs().max() <= 1 and labels["positive"][..., 1:].min() >= 0
+
+    expert = label_states(model, WEIGHTS, data, 10, 3, supervision="expert", progress=False)
+    assert set(expert) == {"bev", "ego", "positive"}
+    positive = expert["positive"].numpy()
+    assert np.all(positive[..., 2] == 0.0)  # warm-up clip only (episode 0)
+    np.testing.assert_allclose(np.diff(positive[..., 1], axis=1), 0.05, atol=1e-6)  # in order
+
+    again = label_states(model, WEIGHTS, data, 20, 3, num_samples=6, negatives=2, progress=False)
+    torch.testing.assert_close(again, labels)  # the seed fixes them
+
+
+def test_label_errors() -> None:
+    with pytest.raises(ValueError, match="supervision"):
+        label_states(world_model(), WEIGHTS, buffer(), 4, 3, supervision="teacher")
+    with pytest.raises(ValueError, match="states"):
+        label_states(world_model(), WEIGHTS, buffer(), 0, 3)
+
+
+def test_labels_are_written_once_and_read_back(tmp_path, monkeypatch) -> None:
+    path = tmp_path / "labels.pt"
+
+    def module() -> ProposerDataModule:
+        return ProposerDataModule(
+            world_model(), WEIGHTS, buffer(), 3, states=8, steps=5, batch_size=4,
+            num_samples=6, negatives=2, labels_path=path, val_share=0.25,
+        )  # fmt: skip
+
+    first = module()
+    first.setup()
+    assert path.exists() and not path.with_suffix(".partial").exists()
+
+    def no_labelling(*args, **kwargs):
+        raise AssertionError("labelled again although labels.pt exists")
+
+    monkeypatch.setattr(proposer_data, "label_states", no_labelling)
+    second = module()
+    second.setup()
+    torch.testing.assert_close(second.labels, first.labels)
+    batches = list(second.train_dataloader())
+    assert len(batches) == 5 and all(b["positive"].shape == (4, 3, 3) for b in batches)
+
+    # The last quarter of the states is held out: never a training batch, the validation batch.
+    (held_out,) = list(second.val_dataloader())
+    torch.testing.assert_close(held_out["ego"], first.labels["ego"][6:])
+    trained = torch.cat([b["ego"] for b in batches])
+    assert not (trained[:, None] == held_out["ego"][None]).all(-1).any()
+    with pytest.raises(ValueError, match="val_share"):
+        ProposerDataModule(world_model(), WEIGHTS, buffer(), 3, 8, 5, 4, val_share=1.0)
+
+
+def test_batches_are_drawn_from_the_labelled_states() -> None:
+    labels = {"positive": torch.arange(6.0)[:, None], "ego": -torch.arange(6.0)[:, None]}
+    batches = list(LabelledBatches(labels, batch=50, steps=3, seed=0))
+    assert len(batches) == 3
+    seen = torch.cat([b["positive"] for b in batches])
+    assert set(seen.flatten().tolist()) == set(range(6))  # all of them, nothing else
+    for b in batches:
+        torch.testing.assert_close(b["ego"], -b["positive"])  # rows stay together
+
+
+def test_the_distilled_proposer_proposes_per_state_what_its_labels_say() -> None:
+    """Two kinds of state (an empty BEV and a full one) labelled with opposite manoeuvres (brake
+    / throttle): after training, the proposals of each kind are that kind's positive."""
+    torch.manual_seed(0)
+    model = world_model()
+    horizon, n = 4, 32
+    full = torch.arange(n) % 2 == 1
+    brake, throttle = torch.tensor([0.0, 0.0, 0.8]), torch.tensor([0.0, 0.8, 0.0])
+    positive = torch.where(full[:, None], throttle, brake)[:, None].repeat(1, horizon, 1)
+    negatives = torch.where(full[:, None], brake, throttle)[:, None, None].repeat(1, 3, horizon, 1)
+    labels = {
+        "bev": full[:, None, None, None].expand(n, 5, 64, 64).half(),
+        "ego": torch.zeros(n, 7),
+        "positive": positive,
+        "negatives": negatives,
+    }
+    module = ProposerModule(model, horizon=horizon, lr=3e-3, max_steps=300)
+    trainer = L.Trainer(
+        max_steps=300, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+        enable_model_summary=False,
+    )  # fmt: skip
+    trainer.fit(module, torch.utils.data.DataLoader(LabelledBatches(labels, 16, 300, 0), None))
+    with torch.no_grad():
+        plans = module.proposer.propose(labels["bev"][:2].float(), labels["ego"][:2], n=10)
+    assert (plans[0] - brake).abs().mean() < 0.1
+    assert (plans[1] - throttle).abs().mean() < 0.1
+
+    # Validation scores it against the best constant plan: far below it (one plan per kind).
+    batch = torch.utils.data.DataLoader([labels], batch_size=None)
+    scores = trainer.validate(module, batch, verbose=False)[0]
+    assert scores["proposer/val_mse"] < 0.1 * scores["proposer/val_label_variance"]
+    assert scores["proposer/val_label_variance"] == pytest.approx(0.16 * 2 / 3, rel=1e-4)
