@@ -16,7 +16,7 @@ from hydra import compose, initialize_config_dir
 from rawmpc_lit.agents.privileged import IDMAgent
 from rawmpc_lit.env import SCENARIOS, make_env
 from rawmpc_lit.env.raster import RasterSpec
-from rawmpc_lit.eval import pdms
+from rawmpc_lit.eval import pdms, table
 from rawmpc_lit.eval.figures import to_pixels
 from rawmpc_lit.eval.routes import RouteTrajectory, drive_route, infractions, onsets, route_metrics
 from rawmpc_lit.eval.store import ResultStore, RouteKey
@@ -90,6 +90,17 @@ def test_store_files_a_route_all_or_nothing_and_never_twice(tmp_path) -> None:
     assert len(store.frame()) == 2  # nothing of the failed route
     assert store.done("run", "abc", "driving_score") == {("highway", 10_000)}
     assert set(store.frame(route_seed=[10_000]).metric) == {"driving_score", "success"}
+
+
+def test_table_has_a_row_per_config_of_an_agent(tmp_path) -> None:
+    store = ResultStore(tmp_path / "r.sqlite")
+    for config, scores in (("aaaaaaaaaa11", (80.0, 60.0)), ("bbbbbbbbbb22", (10.0, 30.0))):
+        for seed, ds in enumerate(scores):
+            store.add(RouteKey("run", "rawmpc", config, "highway", seed), {"driving_score": ds})
+    lines = table.markdown(table.summarize(store.frame())).splitlines()
+    rows = {line.split("|")[2].strip(): line for line in lines[2:]}
+    assert set(rows) == {"aaaaaaaa", "bbbbbbbb"}
+    assert "70.0 [" in rows["aaaaaaaa"] and "20.0 [" in rows["bbbbbbbb"]
 
 
 def test_replayed_traffic_follows_its_log_whatever_the_ego_does() -> None:

@@ -1,7 +1,9 @@
 """Benchmark tables from the results store: mean and 95% interval per evaluated run.
 
 ``python -m rawmpc_lit.eval.table [--results PATH] [--agents a b ...]`` prints the Markdown table
-of DS / SR / Efficiency / Comfortness (and RC, PDMS in percent) of every run in the store.
+of DS / SR / Efficiency / Comfortness (and RC, PDMS in percent) of every run in the store. An
+agent evaluated under two configs (say, before and after a change to its training) has a row for
+each; the ``config`` column (the start of the config hash) tells them apart.
 """
 
 from __future__ import annotations
@@ -41,6 +43,9 @@ SHARES = ("SR", "Collision")
 
 LOWER_IS_BETTER = frozenset({"Collision"})
 """Columns where a smaller value is the better one (every other column: larger)."""
+
+CONFIG_DIGITS = 8
+"""Characters of the config hash the table shows."""
 
 
 def column_values(run: pd.DataFrame, column: str) -> np.ndarray:
@@ -99,6 +104,7 @@ def markdown(
     table = pd.DataFrame(
         {
             "agent": summary["agent"],
+            "config": summary["config_hash"].str[:CONFIG_DIGITS],
             "routes": summary.get("DS/n", pd.Series(dtype=float)).fillna(0).astype(int),
             **{c: [cell(r, c) for _, r in summary.iterrows()] for c in columns},
         }
