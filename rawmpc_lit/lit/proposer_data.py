@@ -77,6 +77,7 @@ def label_states(
     if states < 1:
         raise ValueError(f"states must be >= 1, got {states}")
     h = world_model.cfg.history
+    world_model = world_model.to(device)
     rng = np.random.default_rng(seed)
     sampler = CandidateSampler()
     parts: dict[str, list[torch.Tensor]] = {"bev": [], "ego": [], "positive": []}
@@ -90,16 +91,13 @@ def label_states(
         else:
             window = buffer.sample(size, h, rng, padded_history=h)
             history = History(
-                *(window[key].to(device) for key in ("bev", "ego")),
+                window["bev"].to(device),
+                window["ego"].to(device),
                 window["actions"][:, : h - 1].to(device),
             )
             candidates = np.stack([sampler.sample(num_samples, horizon, rng) for _ in range(size)])
             positive, negative = pseudo_labels(
-                world_model.to(device),
-                weights,
-                history,
-                torch.from_numpy(candidates).to(device),
-                negatives,
+                world_model, weights, history, torch.from_numpy(candidates).to(device), negatives
             )
             positive = positive.cpu()
             if "negatives" in parts:
