@@ -9,6 +9,7 @@ import pytest
 import torch
 from helpers import preset
 
+from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
 from rawmpc_lit.lit import proposer_data
 from rawmpc_lit.lit.proposer_data import (
     LabelledBatches,
@@ -22,12 +23,7 @@ from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.cost import risk_aware_cost
 from rawmpc_lit.planning.predictors import History, LearnedPredictor
 
-WEIGHTS = {
-    "collision_vehicle": 30.0,
-    "collision_static": 30.0,
-    "off_road": 10.0,
-    "rule_violation": 15.0,
-}
+WEIGHTS = DEFAULT_EVENT_WEIGHTS
 
 
 def world_model() -> WorldModel:
