@@ -126,6 +126,11 @@ def test_labels_are_written_once_and_read_back(tmp_path, monkeypatch) -> None:
     assert not (trained[:, None] == held_out["ego"][None]).all(-1).any()
     with pytest.raises(ValueError, match="val_share"):
         ProposerDataModule(world_model(), WEIGHTS, buffer(), 3, 8, 5, 4, val_share=1.0)
+    extremes = (
+        ProposerDataModule(world_model(), WEIGHTS, buffer(), 3, 2, 5, 4, val_share=v)
+        for v in (0.01, 0.99)
+    )
+    assert [m.validation for m in extremes] == [1, 1]  # one state each way, at least
 
 
 def test_batches_are_drawn_from_the_labelled_states() -> None:

@@ -128,7 +128,8 @@ class LabelledBatches(IterableDataset):
 class ProposerDataModule(L.LightningDataModule):
     """Labels ``states`` buffer states with the frozen world model (or reads ``labels_path``
     if an earlier run wrote it), then serves ``steps`` batches of ``batch_size`` of them; the last
-    ``val_share`` of the states (at least one) are the validation batch instead."""
+    ``val_share`` of the states (at least one, and one fewer than all) are the validation batch
+    instead."""
 
     def __init__(
         self,
@@ -153,7 +154,7 @@ class ProposerDataModule(L.LightningDataModule):
         self.horizon, self.states, self.steps, self.batch_size = horizon, states, steps, batch_size
         self.supervision, self.num_samples, self.negatives = supervision, num_samples, negatives
         self.seed, self.labels_path = seed, labels_path
-        self.validation = max(1, round(val_share * states))
+        self.validation = min(states - 1, max(1, round(val_share * states)))
         self.labels: dict[str, torch.Tensor] | None = None
 
     def setup(self, stage: str | None = None) -> None:
