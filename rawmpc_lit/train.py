@@ -79,11 +79,24 @@ def make_logger(cfg: DictConfig, run_dir: Path, name: str):
     return hydra.utils.instantiate(cfg.logger, save_dir=str(run_dir), version=name)
 
 
+def world_model_module(cfg: DictConfig) -> WorldModelModule:
+    """A fresh ``WorldModelModule`` of ``cfg.model`` with ``cfg.train``'s optimisation and event
+    loss."""
+    t = cfg.train
+    model_cfg = WorldModelConfig(**OmegaConf.to_container(cfg.model, resolve=True))
+    return WorldModelModule(
+        vars(model_cfg),
+        lr=t.lr,
+        lr_min=t.lr_min,
+        max_steps=t.epochs * t.steps_per_epoch,
+        event_balance=t.event_balance,
+        max_event_pos_weight=t.max_event_pos_weight,
+    )
+
+
 def train_world_model(
     cfg: DictConfig, run_dir: Path, data: InteractionDataModule
 ) -> dict[str, Any]:
-    t = cfg.train
-    model_cfg = WorldModelConfig(**OmegaConf.to_container(cfg.model, resolve=True))
     buffer_path, last = run_dir / "buffer.npz", run_dir / "checkpoints" / "last.ckpt"
     resume = last.exists() and buffer_path.exists()
     if resume:
@@ -92,14 +105,12 @@ def train_world_model(
     else:
         data.warm_up()
         data.save_buffer(buffer_path)
-    module = WorldModelModule(
-        vars(model_cfg), lr=t.lr, lr_min=t.lr_min, max_steps=t.epochs * t.steps_per_epoch
-    )
+    module = world_model_module(cfg)
     collection = OnlineCollection(lambda m: interaction_policy(cfg, m), buffer_path)
     trainer = L.Trainer(
         **OmegaConf.to_container(cfg.trainer, resolve=True),
-        max_epochs=t.epochs,
-        limit_train_batches=t.steps_per_epoch,
+        max_epochs=cfg.train.epochs,
+        limit_train_batches=cfg.train.steps_per_epoch,
         default_root_dir=str(run_dir),
         logger=make_logger(cfg, run_dir, "world_model"),
         callbacks=[collection, ModelCheckpoint(dirpath=run_dir / "checkpoints", save_last=True)],

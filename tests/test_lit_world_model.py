@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import lightning as L
+import pytest
 import torch
 from helpers import crash_windows, preset
 from hydra import compose, initialize_config_dir
@@ -54,6 +55,62 @@ def test_fit_logs_metrics_and_checkpoint_reloads(tmp_path) -> None:
     ):
         torch.testing.assert_close(a, b, msg=name)
     assert restored.model.cfg == module.model.cfg
+
+
+def test_event_balance_counts_the_training_steps_and_checkpoints_them(tmp_path) -> None:
+    torch.manual_seed(0)
+    windows = crash_windows()
+    module = WorldModelModule(dataclasses.asdict(preset("smoke")), max_steps=2, event_balance=True)
+    checkpoint = ModelCheckpoint(dirpath=tmp_path / "ckpt", save_last=True)
+    trainer = L.Trainer(
+        accelerator="cpu",
+        max_steps=2,
+        logger=CSVLogger(tmp_path),
+        callbacks=[checkpoint],
+        enable_progress_bar=False,
+        enable_model_summary=False,
+    )
+    trainer.fit(module, loader(windows))
+    seen = [batch for batch, _ in zip(loader(windows), range(2), strict=False)]
+    h = module.model.cfg.history
+    valid = torch.cat([b["mask"][:, h:].flatten().bool() for b in seen])
+    events = torch.cat([b["events"][:, h:].flatten(0, 1) for b in seen])[valid]
+    positives = (events > 0.5).sum(0).double()
+    assert positives.sum() > 0, "the crash windows' first batches hold no event"
+    torch.testing.assert_close(module.event_positives, positives)
+    assert module.event_steps.item() == valid.sum().item()
+    expected = ((valid.sum() - positives) / positives.clamp(min=1)).clamp(1.0, 100.0).float()
+    torch.testing.assert_close(module.event_pos_weight(), expected)
+    assert "train/event_pos_weight_collision_vehicle" in trainer.callback_metrics
+    restored = WorldModelModule.load_from_checkpoint(checkpoint.last_model_path)
+    torch.testing.assert_close(restored.event_positives, module.event_positives)
+    torch.testing.assert_close(restored.event_pos_weight(), module.event_pos_weight())
+
+
+def test_a_checkpoint_without_event_counts_loads_with_none_counted(tmp_path) -> None:
+    module = WorldModelModule(dataclasses.asdict(preset("smoke")), event_balance=True)
+    module.event_positives += 3.0
+    module.event_steps += 10.0
+    trainer = L.Trainer(accelerator="cpu", logger=False, enable_progress_bar=False)
+    trainer.strategy.connect(module)
+    trainer.save_checkpoint(tmp_path / "new.ckpt")
+    checkpoint = torch.load(tmp_path / "new.ckpt", weights_only=False)
+    for name in ("event_positives", "event_steps"):
+        del checkpoint["state_dict"][name]
+    torch.save(checkpoint, tmp_path / "old.ckpt")
+    restored = WorldModelModule.load_from_checkpoint(tmp_path / "old.ckpt")
+    assert restored.event_positives.tolist() == [0.0] * 4 and restored.event_steps.item() == 0
+    for (name, a), b in zip(
+        module.model.state_dict().items(), restored.model.state_dict().values(), strict=True
+    ):
+        torch.testing.assert_close(a, b, msg=name)
+
+
+def test_plain_bce_has_no_event_weight() -> None:
+    module = WorldModelModule(dataclasses.asdict(preset("smoke")))
+    assert module.event_pos_weight() is None
+    with pytest.raises(ValueError, match="max_event_pos_weight"):
+        WorldModelModule(dataclasses.asdict(preset("smoke")), max_event_pos_weight=0.0)
 
 
 def test_target_encoder_follows_the_online_one() -> None:

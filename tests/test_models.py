@@ -9,6 +9,7 @@ from helpers import SCALES, crash_windows, preset
 from rawmpc_lit.env import EVENT_TYPES, SEG_CLASSES
 from rawmpc_lit.models import WorldModel, world_model_losses
 from rawmpc_lit.models.transformer import block_causal_mask
+from rawmpc_lit.models.world_model import balanced_event_weights
 
 
 def random_batch(cfg, batch: int = 1, horizon: int = 2) -> dict[str, torch.Tensor]:
@@ -43,6 +44,53 @@ def test_shapes_for_every_scale(scale: str) -> None:
     losses, _ = world_model_losses(model, batch)
     assert torch.isfinite(losses["total"])
     assert {"world", "ego", "event", "seg_ce", "seg_focal", "seg_dice"} <= set(losses)
+
+
+def test_balanced_event_weights_known_answers() -> None:
+    positives = torch.tensor([2.0, 0.0, 10.0, 60.0])
+    steps = torch.tensor(100.0)
+    expected = torch.tensor([49.0, 100.0, 9.0, 1.0])  # 98/2, none yet, 90/10, 40/60 below 1
+    torch.testing.assert_close(balanced_event_weights(positives, steps, 100.0), expected)
+    capped = balanced_event_weights(positives, steps, 20.0)
+    torch.testing.assert_close(capped, torch.tensor([20.0, 20.0, 9.0, 1.0]))
+    with pytest.raises(ValueError, match="max_weight"):
+        balanced_event_weights(positives, steps, 0.5)
+
+
+def test_balanced_weights_put_a_constant_event_predictor_at_one_half() -> None:
+    """At 5 % positives, the constant probability that minimises plain BCE is the base rate;
+    with the balanced weight (95 / 5 = 19) it is 0.5: a step at the base rate reads as even."""
+    target = torch.zeros(200)
+    target[:10] = 1.0
+    weight = balanced_event_weights(target.sum()[None], torch.tensor(200.0), 100.0)
+    torch.testing.assert_close(weight, torch.tensor([19.0]))
+    for pos_weight, optimum in ((None, 0.05), (weight, 0.5)):
+        logit = torch.zeros(1, requires_grad=True)
+        optimizer = torch.optim.SGD([logit], lr=0.5)
+        for _ in range(500):
+            optimizer.zero_grad()
+            loss = torch.nn.functional.binary_cross_entropy_with_logits(
+                logit.expand(200), target, pos_weight=pos_weight
+            )
+            loss.backward()
+            optimizer.step()
+        assert torch.sigmoid(logit).item() == pytest.approx(optimum, abs=1e-3)
+
+
+def test_event_pos_weight_scales_only_the_positive_steps() -> None:
+    cfg = preset("smoke")
+    model = WorldModel(cfg)
+    weight = torch.full((len(EVENT_TYPES),), 50.0)
+    for value, ratio in ((0.0, 1.0), (1.0, 50.0)):
+        batch = random_batch(cfg, batch=2, horizon=3)
+        batch["events"].fill_(value)
+        torch.manual_seed(0)
+        plain, _ = world_model_losses(model, batch)
+        torch.manual_seed(0)
+        weighted, _ = world_model_losses(model, batch, weight)
+        assert weighted["event"].item() == pytest.approx(ratio * plain["event"].item(), rel=1e-5)
+        for term in ("world", "ego", "seg"):
+            assert weighted[term].item() == pytest.approx(plain[term].item(), rel=1e-6)
 
 
 @pytest.mark.parametrize("seg_decoder", [True, False])

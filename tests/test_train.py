@@ -17,7 +17,7 @@ from rawmpc_lit.agents.loading import random_candidate_agent, rawmpc_agent
 from rawmpc_lit.env import make_env
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
-from rawmpc_lit.train import run
+from rawmpc_lit.train import run, world_model_module
 
 
 def smoke_cfg(run_dir: Path, *overrides: str):
@@ -97,6 +97,16 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path) -> None:
     assert (run_dir / "proposer.ckpt").exists()
 
 
+def test_event_balance_is_a_training_switch(tmp_path) -> None:
+    plain = world_model_module(smoke_cfg(tmp_path / "run"))
+    assert not plain.hparams.event_balance and plain.event_pos_weight() is None  # the paper's BCE
+    balanced = world_model_module(
+        smoke_cfg(tmp_path / "run", "train.event_balance=true", "train.max_event_pos_weight=7")
+    )
+    assert balanced.hparams.event_balance and balanced.hparams.max_event_pos_weight == 7
+    assert balanced.event_pos_weight().tolist() == [1.0] * 4  # nothing counted yet
+
+
 def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     from rawmpc_lit.train import stage_dirs
 
@@ -113,6 +123,7 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     assert dirs("agent=mbrl")["world_model_stage"] == base["world_model_stage"]
     assert dirs("agent=rawmpc_nowarmup")["world_model_stage"] != base["world_model_stage"]
     assert dirs("seed=1")["world_model_stage"] != base["world_model_stage"]
+    assert dirs("train.event_balance=true")["world_model_stage"] != base["world_model_stage"]
 
 
 @pytest.mark.slow

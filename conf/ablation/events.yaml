@@ -2,7 +2,8 @@
 # Table 10 — event-prediction quality of the world model on held-out risky rollouts (only this part
 # of the evaluation runs). The full model is the paper's row; w/o semantic guidance is added because
 # the paper motivates the Eq. 4 fusion by more accurate event prediction. The full row reuses the
-# cached training of Table 1/4's full model; the other row reuses Table 4's w/o-guidance training.
+# cached training of Table 1/4's full model; the w/o-guidance row reuses Table 4's training. The
+# class-balanced row (ours, not the paper's) weighs L_event's rare positive steps up.
 ablation:
   name: events
   table: 10
@@ -10,7 +11,8 @@ ablation:
   rows:
     full: []
     no_guidance: [model.semantic_guidance=false]
-  labels: {full: "RaWMPC (Ours)", no_guidance: "w/o Semantic Guidance"}
+    balanced: [train.event_balance=true]
+  labels: {full: "RaWMPC (Ours)", no_guidance: "w/o Semantic Guidance", balanced: "Class-balanced event BCE"}
   default: full
   metrics:
     - collision_vehicle/accuracy
@@ -28,9 +30,10 @@ ablation:
     - any_collision/accuracy
     - any_collision/recall
     - any_collision/precision
+    - any_collision/auroc
   row: full
 hydra:
   sweeper:
     params:
-      ablation.row: full,no_guidance
+      ablation.row: full,no_guidance,balanced
       seed: 0,1,2

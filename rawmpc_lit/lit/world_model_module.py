@@ -17,7 +17,7 @@ from torchmetrics.classification import (
 from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.models import WorldModel, WorldModelConfig, world_model_losses
 from rawmpc_lit.models.decoders import EGO_TARGET_SCALES
-from rawmpc_lit.models.world_model import ego_frame_targets
+from rawmpc_lit.models.world_model import balanced_event_weights, ego_frame_targets
 
 
 class WorldModelModule(L.LightningModule):
@@ -25,7 +25,14 @@ class WorldModelModule(L.LightningModule):
     actions, and the mask of the future steps that belong to the window's episode (see
     ``world_model_losses``). Logs every loss term, segmentation mIoU, event recall /
     precision / AUROC and the ego position error [m]. Adam, learning rate decayed cosine-wise from
-    ``lr`` to ``lr_min`` over ``max_steps``."""
+    ``lr`` to ``lr_min`` over ``max_steps``.
+
+    With ``event_balance``, L_event's positive steps of each event type are weighted by its
+    negatives over its positives among the valid future steps of every training batch so far
+    (``balanced_event_weights``, at most ``max_event_pos_weight``); without, L_event is the
+    paper's plain BCE. The counts are part of the checkpoint, so a resumed run goes on with them;
+    a checkpoint from before they existed loads with none counted.
+    """
 
     def __init__(
         self,
@@ -33,14 +40,27 @@ class WorldModelModule(L.LightningModule):
         lr: float = 1e-4,
         lr_min: float = 1e-5,
         max_steps: int = 10_000,
+        event_balance: bool = False,
+        max_event_pos_weight: float = 100.0,
     ) -> None:
         super().__init__()
         cfg = model if isinstance(model, WorldModelConfig) else WorldModelConfig(**model)
+        if max_event_pos_weight < 1:
+            raise ValueError(f"max_event_pos_weight must be >= 1, got {max_event_pos_weight}")
         self.save_hyperparameters(
-            {"model": vars(cfg), "lr": lr, "lr_min": lr_min, "max_steps": max_steps}
+            {
+                "model": vars(cfg),
+                "lr": lr,
+                "lr_min": lr_min,
+                "max_steps": max_steps,
+                "event_balance": event_balance,
+                "max_event_pos_weight": max_event_pos_weight,
+            }
         )
         self.model = WorldModel(cfg)
         n_events = len(EVENT_TYPES)
+        self.register_buffer("event_positives", torch.zeros(n_events, dtype=torch.float64))
+        self.register_buffer("event_steps", torch.zeros((), dtype=torch.float64))
         self.metrics = torch.nn.ModuleDict(
             {
                 "miou": MulticlassJaccardIndex(num_classes=cfg.num_classes),
@@ -50,18 +70,45 @@ class WorldModelModule(L.LightningModule):
             }
         )
 
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        state = checkpoint["state_dict"]
+        for name in ("event_positives", "event_steps"):
+            state.setdefault(name, torch.zeros_like(getattr(self, name)))
+
+    def event_pos_weight(self) -> torch.Tensor | None:
+        """L_event's weight of each event type's positive steps (``None``: plain BCE)."""
+        if not self.hparams.event_balance:
+            return None
+        weight = balanced_event_weights(
+            self.event_positives, self.event_steps, self.hparams.max_event_pos_weight
+        )
+        return weight.float()
+
+    def _count_events(self, batch: dict[str, torch.Tensor], valid: torch.Tensor) -> None:
+        """Add the batch's valid future steps, and those with each event, to the counts."""
+        h = self.model.cfg.history
+        events = batch["events"][:, h:].reshape(-1, len(EVENT_TYPES))[valid]
+        self.event_positives += (events > 0.5).sum(0).to(self.event_positives.dtype)
+        self.event_steps += valid.sum().to(self.event_steps.dtype)
+
     def _step(self, batch: dict[str, torch.Tensor], stage: str) -> torch.Tensor:
-        losses, decoded = world_model_losses(self.model, batch)
-        size = batch["bev"].shape[0]
-        for name, value in losses.items():
-            self.log(f"{stage}/loss_{name}", value, batch_size=size, prog_bar=name == "total")
         h = self.model.cfg.history
         mask = batch.get("mask")
         valid = (
-            torch.ones(decoded.ego.shape[:2], dtype=torch.bool, device=decoded.ego.device)
+            torch.ones(batch["bev"].shape[:2], dtype=torch.bool, device=batch["bev"].device)[:, h:]
             if mask is None
             else mask[:, h:].bool()
         ).flatten()
+        if stage == "train":
+            self._count_events(batch, valid)
+        pos_weight = self.event_pos_weight()
+        losses, decoded = world_model_losses(self.model, batch, pos_weight)
+        size = batch["bev"].shape[0]
+        for name, value in losses.items():
+            self.log(f"{stage}/loss_{name}", value, batch_size=size, prog_bar=name == "total")
+        if pos_weight is not None and stage == "train":
+            for name, weight in zip(EVENT_TYPES, pos_weight.tolist(), strict=True):
+                self.log(f"train/event_pos_weight_{name}", weight, batch_size=size)
         with torch.no_grad():
             scales = decoded.ego.new_tensor(EGO_TARGET_SCALES)
             truth = ego_frame_targets(batch["ego"][:, h - 1], batch["ego"][:, h:]) * scales

@@ -248,8 +248,21 @@ def _masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     return (per_step * mask).sum() / mask.sum().clamp(min=1)
 
 
+def balanced_event_weights(
+    positives: torch.Tensor, steps: torch.Tensor, max_weight: float
+) -> torch.Tensor:
+    """Class-balanced BCE weight of each event type's positive steps: its negatives over its
+    positives among the ``steps`` counted so far (a type without positives: its negatives),
+    clipped to ``[1, max_weight]``."""
+    if max_weight < 1:
+        raise ValueError(f"max_weight must be >= 1, got {max_weight}")
+    return ((steps - positives) / positives.clamp(min=1)).clamp(1.0, max_weight)
+
+
 def world_model_losses(
-    model: WorldModel, batch: dict[str, torch.Tensor]
+    model: WorldModel,
+    batch: dict[str, torch.Tensor],
+    event_pos_weight: torch.Tensor | None = None,
 ) -> tuple[dict[str, torch.Tensor], Decoded]:
     """Eq. 9-10 on a batch of windows: ``h`` observed steps then ``H`` future steps.
 
@@ -257,8 +270,9 @@ def world_model_losses(
     ``events`` ``(B, h+H, events)`` (what happened on the way into each step), ``actions``
     ``(B, h+H-1, 3)`` (executed after each step) and optionally ``mask`` ``(B, h+H)``, the steps
     that belong to the window's episode (future steps past its end are left out of every loss).
-    The rollout uses the executed actions. Returns the loss terms (``total`` is Eq. 7's sum) and
-    the decoded predicted states.
+    The rollout uses the executed actions. ``event_pos_weight`` ``(events,)`` weighs the positive
+    steps of L_event's BCE (``None``: the paper's plain BCE). Returns the loss terms (``total``
+    is Eq. 7's sum) and the decoded predicted states.
     """
     h = model.cfg.history
     horizon = batch["bev"].shape[1] - h
@@ -279,7 +293,10 @@ def world_model_losses(
     decoded = model.decode(predicted, masks=model.seg_decoder is not None)
     ego_target = ego_frame_targets(batch["ego"][:, h - 1], batch["ego"][:, h:])
     event_bce = F.binary_cross_entropy_with_logits(
-        decoded.event_logits, batch["events"][:, h:], reduction="none"
+        decoded.event_logits,
+        batch["events"][:, h:],
+        reduction="none",
+        pos_weight=event_pos_weight,
     )
     losses = {
         "world": _masked_mean((predicted - target).pow(2), valid),
