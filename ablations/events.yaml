@@ -11,9 +11,9 @@ notes: >-
   pooled) are extra columns without paper numbers. The paper reports only the full model; the
   no_guidance row is ours, motivated by the paper's Sec. 3.1 statement that semantic guidance
   improves event-prediction accuracy. The balanced row is ours too: L_event's positive steps
-  weighted by each event type's negatives over positives in training (train.event_balance), which
-  raises the predicted probabilities of rare events and so their recall at 0.5; any_collision/auroc
-  (ours) shows whether it also ranks event steps better. The paper's absolute claims (accuracy 0.91-0.96 for every event,
+  weighted by each event type's negatives over positives in training (train.event_balance), meant
+  to lift the predicted probabilities of rare events above 0.5; any_collision/auroc (ours) shows
+  whether it also ranks event steps better. The paper's absolute claims (accuracy 0.91-0.96 for every event,
   recall above precision: a conservative predictor) are not row comparisons and are only shown next
   to the paper's numbers in the report.
 paper:

@@ -62,24 +62,26 @@ def test_event_balance_counts_the_training_steps_and_checkpoints_them(tmp_path) 
     windows = crash_windows()
     module = WorldModelModule(dataclasses.asdict(preset("smoke")), max_steps=2, event_balance=True)
     checkpoint = ModelCheckpoint(dirpath=tmp_path / "ckpt", save_last=True)
-    trainer = L.Trainer(
+    trainer = L.Trainer(  # validation (sanity steps, then after each step) must count nothing
         accelerator="cpu",
         max_steps=2,
+        val_check_interval=1,
+        num_sanity_val_steps=2,
         logger=CSVLogger(tmp_path),
         callbacks=[checkpoint],
         enable_progress_bar=False,
         enable_model_summary=False,
     )
-    trainer.fit(module, loader(windows))
+    trainer.fit(module, loader(windows), loader(windows))
     seen = [batch for batch, _ in zip(loader(windows), range(2), strict=False)]
     h = module.model.cfg.history
     valid = torch.cat([b["mask"][:, h:].flatten().bool() for b in seen])
     events = torch.cat([b["events"][:, h:].flatten(0, 1) for b in seen])[valid]
-    positives = (events > 0.5).sum(0).double()
+    positives = (events > 0.5).sum(0)
     assert positives.sum() > 0, "the crash windows' first batches hold no event"
     torch.testing.assert_close(module.event_positives, positives)
     assert module.event_steps.item() == valid.sum().item()
-    expected = ((valid.sum() - positives) / positives.clamp(min=1)).clamp(1.0, 100.0).float()
+    expected = ((valid.sum() - positives) / positives.clamp(min=1)).clamp(1.0, 100.0)
     torch.testing.assert_close(module.event_pos_weight(), expected)
     assert "train/event_pos_weight_collision_vehicle" in trainer.callback_metrics
     restored = WorldModelModule.load_from_checkpoint(checkpoint.last_model_path)
@@ -89,8 +91,6 @@ def test_event_balance_counts_the_training_steps_and_checkpoints_them(tmp_path) 
 
 def test_a_checkpoint_without_event_counts_loads_with_none_counted(tmp_path) -> None:
     module = WorldModelModule(dataclasses.asdict(preset("smoke")), event_balance=True)
-    module.event_positives += 3.0
-    module.event_steps += 10.0
     trainer = L.Trainer(accelerator="cpu", logger=False, enable_progress_bar=False)
     trainer.strategy.connect(module)
     trainer.save_checkpoint(tmp_path / "new.ckpt")

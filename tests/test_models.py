@@ -57,40 +57,44 @@ def test_balanced_event_weights_known_answers() -> None:
         balanced_event_weights(positives, steps, 0.5)
 
 
-def test_balanced_weights_put_a_constant_event_predictor_at_one_half() -> None:
-    """At 5 % positives, the constant probability that minimises plain BCE is the base rate;
-    with the balanced weight (95 / 5 = 19) it is 0.5: a step at the base rate reads as even."""
+def test_balanced_weights_make_the_base_rate_read_as_even() -> None:
+    """At 5 % positives, plain BCE of a constant prediction is stationary at the base rate; with
+    the balanced weight (95 / 5 = 19) it is stationary at 0.5."""
     target = torch.zeros(200)
     target[:10] = 1.0
     weight = balanced_event_weights(target.sum()[None], torch.tensor(200.0), 100.0)
     torch.testing.assert_close(weight, torch.tensor([19.0]))
-    for pos_weight, optimum in ((None, 0.05), (weight, 0.5)):
-        logit = torch.zeros(1, requires_grad=True)
-        optimizer = torch.optim.SGD([logit], lr=0.5)
-        for _ in range(500):
-            optimizer.zero_grad()
-            loss = torch.nn.functional.binary_cross_entropy_with_logits(
-                logit.expand(200), target, pos_weight=pos_weight
-            )
-            loss.backward()
-            optimizer.step()
-        assert torch.sigmoid(logit).item() == pytest.approx(optimum, abs=1e-3)
+    for pos_weight, stationary in ((None, 0.05), (weight, 0.5)):
+        logit = torch.logit(torch.tensor([stationary])).requires_grad_()
+        loss = torch.nn.functional.binary_cross_entropy_with_logits(
+            logit.expand(200), target, pos_weight=pos_weight
+        )
+        (grad,) = torch.autograd.grad(loss, logit)
+        assert abs(grad.item()) < 1e-6
 
 
-def test_event_pos_weight_scales_only_the_positive_steps() -> None:
+def test_event_pos_weight_weighs_each_types_positive_steps() -> None:
+    """Weights 2 / 3 / 5 / 7 per event type; only the third type happens, at every step: L_event
+    is the mean over steps and types of 5 * softplus(-x) there and softplus(x) elsewhere."""
     cfg = preset("smoke")
     model = WorldModel(cfg)
-    weight = torch.full((len(EVENT_TYPES),), 50.0)
-    for value, ratio in ((0.0, 1.0), (1.0, 50.0)):
-        batch = random_batch(cfg, batch=2, horizon=3)
-        batch["events"].fill_(value)
-        torch.manual_seed(0)
-        plain, _ = world_model_losses(model, batch)
-        torch.manual_seed(0)
-        weighted, _ = world_model_losses(model, batch, weight)
-        assert weighted["event"].item() == pytest.approx(ratio * plain["event"].item(), rel=1e-5)
-        for term in ("world", "ego", "seg"):
-            assert weighted[term].item() == pytest.approx(plain[term].item(), rel=1e-6)
+    weight = torch.tensor([2.0, 3.0, 5.0, 7.0])
+    batch = random_batch(cfg, batch=2, horizon=3)
+    batch["events"].zero_()
+    batch["events"][..., 2] = 1.0
+    torch.manual_seed(0)
+    plain, _ = world_model_losses(model, batch)
+    torch.manual_seed(0)
+    weighted, decoded = world_model_losses(model, batch, weight)
+    x = decoded.event_logits
+    softplus = torch.nn.functional.softplus
+    expected = torch.cat(
+        [softplus(x[..., :2]), 5 * softplus(-x[..., 2:3]), softplus(x[..., 3:])], -1
+    )
+    assert weighted["event"].item() == pytest.approx(expected.mean().item(), rel=1e-5)
+    assert weighted["event"].item() > plain["event"].item()
+    for term in ("world", "ego", "seg"):
+        assert weighted[term].item() == pytest.approx(plain[term].item(), rel=1e-6)
 
 
 @pytest.mark.parametrize("seg_decoder", [True, False])

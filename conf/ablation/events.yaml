@@ -12,7 +12,10 @@ ablation:
     full: []
     no_guidance: [model.semantic_guidance=false]
     balanced: [train.event_balance=true]
-  labels: {full: "RaWMPC (Ours)", no_guidance: "w/o Semantic Guidance", balanced: "Class-balanced event BCE"}
+  labels:
+    full: "RaWMPC (Ours)"
+    no_guidance: "w/o Semantic Guidance"
+    balanced: "Class-balanced event BCE"
   default: full
   metrics:
     - collision_vehicle/accuracy

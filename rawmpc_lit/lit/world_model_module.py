@@ -30,8 +30,10 @@ class WorldModelModule(L.LightningModule):
     With ``event_balance``, L_event's positive steps of each event type are weighted by its
     negatives over its positives among the valid future steps of every training batch so far
     (``balanced_event_weights``, at most ``max_event_pos_weight``); without, L_event is the
-    paper's plain BCE. The counts are part of the checkpoint, so a resumed run goes on with them;
-    a checkpoint from before they existed loads with none counted.
+    paper's plain BCE. Validation and test losses are always the plain BCE, comparable across
+    runs. The counts (integers, untouched by precision casts) are part of the checkpoint, so a
+    resumed run goes on with them; a checkpoint from before they existed loads with none counted.
+    Under several devices each counts its own batches.
     """
 
     def __init__(
@@ -59,8 +61,8 @@ class WorldModelModule(L.LightningModule):
         )
         self.model = WorldModel(cfg)
         n_events = len(EVENT_TYPES)
-        self.register_buffer("event_positives", torch.zeros(n_events, dtype=torch.float64))
-        self.register_buffer("event_steps", torch.zeros((), dtype=torch.float64))
+        self.register_buffer("event_positives", torch.zeros(n_events, dtype=torch.long))
+        self.register_buffer("event_steps", torch.zeros((), dtype=torch.long))
         self.metrics = torch.nn.ModuleDict(
             {
                 "miou": MulticlassJaccardIndex(num_classes=cfg.num_classes),
@@ -79,17 +81,18 @@ class WorldModelModule(L.LightningModule):
         """L_event's weight of each event type's positive steps (``None``: plain BCE)."""
         if not self.hparams.event_balance:
             return None
-        weight = balanced_event_weights(
-            self.event_positives, self.event_steps, self.hparams.max_event_pos_weight
+        return balanced_event_weights(
+            self.event_positives.float(),
+            self.event_steps.float(),
+            self.hparams.max_event_pos_weight,
         )
-        return weight.float()
 
     def _count_events(self, batch: dict[str, torch.Tensor], valid: torch.Tensor) -> None:
         """Add the batch's valid future steps, and those with each event, to the counts."""
         h = self.model.cfg.history
         events = batch["events"][:, h:].reshape(-1, len(EVENT_TYPES))[valid]
-        self.event_positives += (events > 0.5).sum(0).to(self.event_positives.dtype)
-        self.event_steps += valid.sum().to(self.event_steps.dtype)
+        self.event_positives += (events > 0.5).sum(0)
+        self.event_steps += valid.sum()
 
     def _step(self, batch: dict[str, torch.Tensor], stage: str) -> torch.Tensor:
         h = self.model.cfg.history
@@ -99,16 +102,17 @@ class WorldModelModule(L.LightningModule):
             if mask is None
             else mask[:, h:].bool()
         ).flatten()
+        pos_weight = None
+        size = batch["bev"].shape[0]
         if stage == "train":
             self._count_events(batch, valid)
-        pos_weight = self.event_pos_weight()
+            pos_weight = self.event_pos_weight()
+        if pos_weight is not None:
+            names = (f"train/event_pos_weight_{name}" for name in EVENT_TYPES)
+            self.log_dict(dict(zip(names, pos_weight, strict=True)), batch_size=size)
         losses, decoded = world_model_losses(self.model, batch, pos_weight)
-        size = batch["bev"].shape[0]
         for name, value in losses.items():
             self.log(f"{stage}/loss_{name}", value, batch_size=size, prog_bar=name == "total")
-        if pos_weight is not None and stage == "train":
-            for name, weight in zip(EVENT_TYPES, pos_weight.tolist(), strict=True):
-                self.log(f"train/event_pos_weight_{name}", weight, batch_size=size)
         with torch.no_grad():
             scales = decoded.ego.new_tensor(EGO_TARGET_SCALES)
             truth = ego_frame_targets(batch["ego"][:, h - 1], batch["ego"][:, h:]) * scales
