@@ -225,10 +225,18 @@ def flat_columns(frame: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+PANELS_PER_ROW = 4
+"""Metric panels side by side in an ablation's figure; more wrap onto further rows."""
+
+
 def plot(table: pd.DataFrame, ablation: DictConfig, path: Path) -> Path:
     metrics = list(ablation.metrics)
-    fig, axes = plt.subplots(1, len(metrics), figsize=(3.2 * len(metrics), 3.0), squeeze=False)
-    for ax, column in zip(axes[0], metrics, strict=True):
+    columns = min(len(metrics), PANELS_PER_ROW)
+    rows = -(-len(metrics) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(3.2 * columns, 3.0 * rows), squeeze=False)
+    for ax in axes.flat[len(metrics) :]:
+        ax.set_visible(False)
+    for ax, column in zip(axes.flat, metrics, strict=False):
         part = table[table.metric == column]
         x = np.arange(len(part))
         err = np.vstack([part["mean"] - part["low"], part["high"] - part["mean"]])

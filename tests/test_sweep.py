@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 import optuna
 import pandas as pd
@@ -91,6 +92,15 @@ def fake_metric_runs(
                 }
             )
     return runs
+
+
+def test_a_figure_of_many_metrics_wraps_its_panels_onto_rows(tmp_path) -> None:
+    cfg = sweep_cfg("ablation=quality")  # 8 metrics: two rows of four panels
+    runs = fake_metric_runs({"rawmpc": [[0, 1], [1, 1], [0, 0]]}, "collision")
+    path = report.plot(report.build_table(cfg.ablation, runs), cfg.ablation, tmp_path / "q.png")
+    height, width, _ = plt.imread(path).shape
+    assert len(cfg.ablation.metrics) == 8 and report.PANELS_PER_ROW == 4
+    assert (width, height) == (round(3.2 * 4 * 110), round(3.0 * 2 * 110))  # at 110 dpi
 
 
 def test_cells_average_over_seeds_and_pair_differences_by_seed() -> None:
