@@ -13,7 +13,8 @@ notes: >-
   improves event-prediction accuracy. The balanced row is ours too: L_event's positive steps
   weighted by each event type's negatives over positives in training (train.event_balance), meant
   to lift the predicted probabilities of rare events above 0.5; any_collision/auroc (ours) shows
-  whether it also ranks event steps better. The paper's absolute claims (accuracy 0.91-0.96 for every event,
+  whether it also ranks event steps better, and any_collision/auroc_k<k> (ours) does so among the
+  steps k ahead in the rollout only: how far ahead the model still tells a collision apart. The paper's absolute claims (accuracy 0.91-0.96 for every event,
   recall above precision: a conservative predictor) are not row comparisons and are only shown next
   to the paper's numbers in the report.
 paper:

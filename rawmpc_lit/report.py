@@ -35,6 +35,7 @@ from rawmpc_lit.eval import events
 from rawmpc_lit.eval.metrics import mean_ci
 from rawmpc_lit.eval.store import ResultStore
 from rawmpc_lit.eval.table import COLUMNS, LOWER_IS_BETTER, column_values
+from rawmpc_lit.models.config import WorldModelConfig
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
 
 log = logging.getLogger(__name__)
@@ -43,7 +44,7 @@ EVENT_COLUMNS = {
     f"{g}/{s}"
     for g in events.EVENT_GROUPS
     for s in ("accuracy", "recall", "precision", "mean_p_pos", "mean_p_neg", "auroc")
-}
+} | {f"{events.AHEAD_GROUP}/auroc_k{k}" for k in range(1, WorldModelConfig.max_horizon + 1)}
 """Columns pooled over a seed's event episodes (``rawmpc_lit.eval.events``)."""
 
 LOWER = LOWER_IS_BETTER | {c for c in EVENT_COLUMNS if c.endswith("/mean_p_neg")}

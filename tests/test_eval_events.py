@@ -30,7 +30,7 @@ def collision_episode(steps: int) -> dict[str, np.ndarray]:
 def test_the_final_collision_is_scored_at_every_step_of_the_horizon(horizon: int) -> None:
     model = WorldModel(preset("smoke"))
     steps = 12
-    truth, probability = predicted_events(model, collision_episode(steps), horizon)
+    truth, probability, ahead = predicted_events(model, collision_episode(steps), horizon)
     assert ((probability >= 0) & (probability <= 1)).all()
     # One window anchored on every step with a next one; each scores its future steps inside the
     # episode.
@@ -39,11 +39,16 @@ def test_the_final_collision_is_scored_at_every_step_of_the_horizon(horizon: int
     # The last frame is a future step of `horizon` windows, one per step k = 1..H.
     assert truth[:, EVENT_TYPES.index("collision_vehicle")].sum() == horizon
     assert truth.sum() == horizon
+    assert sorted(ahead[truth[:, 0]]) == list(range(1, horizon + 1))
+    # Step k is scored once per anchor with k steps left in the episode.
+    for k in range(1, horizon + 1):
+        assert (ahead == k).sum() == steps - k
 
 
 def test_an_episode_that_ends_before_its_first_window_is_still_scored() -> None:
     model = WorldModel(preset("smoke"))
-    truth, _ = predicted_events(model, collision_episode(3), horizon=10)
+    truth, _, ahead = predicted_events(model, collision_episode(3), horizon=10)
+    assert ahead.tolist() == [1, 2, 1]  # anchored on step 0 (steps 1, 2), then on step 1
     assert truth.shape[0] == 2 + 1 and truth[:, 0].sum() == 2
 
 
@@ -92,6 +97,30 @@ def test_pooled_auroc_matches_the_exact_one_and_pools_over_episodes() -> None:
     pooled = {key: first[key] + second[key] for key in first}
     assert scores(pooled)["collision_vehicle/auroc"] == pytest.approx(whole)
     assert np.isnan(scores(first)["collision_static/auroc"])  # no static collision: undefined
+
+
+def test_auroc_per_step_ahead_pools_like_the_whole() -> None:
+    """Steps ahead 1 and 2: at k = 1 every collision step ranks above every other step, at k = 2
+    none does; the pooled AUROC mixes both, and two episodes' counts pool per k."""
+    truth = np.zeros((8, 4), dtype=bool)
+    ahead = np.array([1, 1, 1, 1, 2, 2, 2, 2])
+    probability = np.full((8, 4), 0.1)
+    truth[[0, 4], 0] = True
+    probability[0, 0] = 0.9  # k = 1: the collision step above its three others
+    probability[5:8, 0] = 0.9  # k = 2: the collision step below its three others
+    counts = confusion(truth, probability, ahead=ahead)
+    out = scores(counts)
+    assert out["any_collision/auroc_k1"] == 1.0 and out["any_collision/auroc_k2"] == 0.0
+    # pooled: the 0.9 collision step beats three and ties three, the 0.1 one ties three
+    assert out["any_collision/auroc"] == pytest.approx((3 + 1.5 + 1.5 + 0) / (2 * 6))
+    assert "any_collision/auroc_k3" not in out and "collision_vehicle/auroc_k1" not in out
+    halves = (
+        confusion(truth[::2], probability[::2], ahead=ahead[::2]),
+        confusion(truth[1::2], probability[1::2], ahead=ahead[1::2]),
+    )
+    pooled = {key: halves[0].get(key, 0.0) + halves[1].get(key, 0.0) for key in counts}
+    assert scores(pooled)["any_collision/auroc_k1"] == 1.0
+    assert "any_collision/auroc_k1" not in scores(confusion(truth, probability))  # no ahead
 
 
 def test_binned_auroc_known_answers() -> None:

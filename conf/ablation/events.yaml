@@ -34,6 +34,10 @@ ablation:
     - any_collision/recall
     - any_collision/precision
     - any_collision/auroc
+    - any_collision/auroc_k1   # the AUROC at step k of the rollout: how far ahead it still sees
+    - any_collision/auroc_k3
+    - any_collision/auroc_k5
+    - any_collision/auroc_k10
   row: full
 hydra:
   sweeper:

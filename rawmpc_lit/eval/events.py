@@ -8,7 +8,9 @@ happened. Per episode and event type the confusion counts are kept (``tp``, ``fp
 ``tn``) with the summed probabilities at steps with and without the event and histograms of the
 predicted logits at those steps, so that accuracy, recall, precision, the mean probabilities and
 the AUROC (threshold-free: how well the model ranks event steps above the others) pool over any
-set of episodes.
+set of episodes. For any collision the histograms are also kept per step ahead ``k`` of the
+rollout, for an AUROC at each ``k`` (``any_collision/auroc_k<k>``): how far ahead the model still
+tells a collision step from the others.
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ EVENT_GROUPS = (*EVENT_TYPES, "any_collision")
 LOGIT_EDGES = np.linspace(-8.0, 8.0, 65)
 """Bins of the logit histograms the AUROC is pooled from (64 bins of 0.25; logits beyond fall in
 the end bins)."""
+BINS = range(len(LOGIT_EDGES) - 1)
+AHEAD_GROUP = "any_collision"
+"""The group whose AUROC is also kept per step ahead."""
 
 
 def risky_episode(env, seed: int, horizon: int, max_steps: int = 200) -> dict[str, np.ndarray]:
@@ -45,7 +50,8 @@ def risky_episode(env, seed: int, horizon: int, max_steps: int = 200) -> dict[st
 
 
 def predicted_events(model: WorldModel, episode: Mapping[str, np.ndarray], horizon: int):
-    """``(truth, probability)``, ``(steps, 4)`` boolean and float, over the future steps of the
+    """``(truth, probability, ahead)``: ``(steps, 4)`` boolean and float and ``(steps,)`` the
+    step ``k`` (1..``horizon``) of the rollout each row is, over the future steps of the
     episode's padded windows (one anchored on every step with a next one; steps past its end left
     out): the collision that ends an episode is scored at every step ``k`` of the horizon it can
     be."""
@@ -61,16 +67,33 @@ def predicted_events(model: WorldModel, episode: Mapping[str, np.ndarray], horiz
     valid = windows["mask"][:, h:].numpy().reshape(-1)
     truth = windows["events"][:, h:].numpy().reshape(-1, len(EVENT_TYPES))[valid] > 0.5
     probability = prediction.events[:, 0].numpy().reshape(-1, len(EVENT_TYPES))[valid]
-    return truth, probability
+    ahead = np.broadcast_to(np.arange(1, horizon + 1), windows["mask"][:, h:].shape)
+    return truth, probability, ahead.reshape(-1)[valid]
+
+
+def logit_histograms(y: np.ndarray, prob: np.ndarray, prefix: str) -> dict[str, float]:
+    """``<prefix>/hist_pos|hist_neg/<j>``: how many steps with (``y``) and without the event
+    have their predicted logit in bin ``j`` of ``LOGIT_EDGES``."""
+    clipped = np.clip(prob, 1e-7, 1 - 1e-7)
+    logit = np.clip(np.log(clipped) - np.log1p(-clipped), LOGIT_EDGES[0], LOGIT_EDGES[-1])
+    out: dict[str, float] = {}
+    for side, steps in (("pos", y), ("neg", ~y)):
+        counts, _ = np.histogram(logit[steps], bins=LOGIT_EDGES)
+        out.update({f"{prefix}/hist_{side}/{j}": float(c) for j, c in enumerate(counts)})
+    return out
 
 
 def confusion(
-    truth: np.ndarray, probability: np.ndarray, threshold: float = 0.5
+    truth: np.ndarray,
+    probability: np.ndarray,
+    threshold: float = 0.5,
+    ahead: np.ndarray | None = None,
 ) -> dict[str, float]:
     """``<group>/tp|fp|fn|tn`` at ``threshold`` for each event type and for any collision (its
     probability: the larger of the two collisions'), ``<group>/p_pos|p_neg``, the summed
-    probability over the steps with and without the event, and ``<group>/hist_pos|hist_neg/<j>``,
-    how many of those steps have their logit in bin ``j`` of ``LOGIT_EDGES``."""
+    probability over the steps with and without the event, and ``<group>/hist_pos|hist_neg/<j>``
+    (``logit_histograms``). With ``ahead``, each row's step ``k`` of the rollout, any collision's
+    histograms also per ``k``: ``any_collision/k<k>/hist_pos|hist_neg/<j>``."""
     columns = {name: (truth[:, j], probability[:, j]) for j, name in enumerate(EVENT_TYPES)}
     columns["any_collision"] = (truth[:, :2].any(axis=1), probability[:, :2].max(axis=1))
     out: dict[str, float] = {}
@@ -82,12 +105,23 @@ def confusion(
         out[f"{name}/tn"] = float(np.sum(~y & ~p))
         out[f"{name}/p_pos"] = float(prob[y].sum())
         out[f"{name}/p_neg"] = float(prob[~y].sum())
-        clipped = np.clip(prob, 1e-7, 1 - 1e-7)
-        logit = np.clip(np.log(clipped) - np.log1p(-clipped), LOGIT_EDGES[0], LOGIT_EDGES[-1])
-        for side, steps in (("pos", y), ("neg", ~y)):
-            counts, _ = np.histogram(logit[steps], bins=LOGIT_EDGES)
-            out.update({f"{name}/hist_{side}/{j}": float(c) for j, c in enumerate(counts)})
+        out.update(logit_histograms(y, prob, name))
+    if ahead is not None:
+        y, prob = columns[AHEAD_GROUP]
+        for k in np.unique(ahead):
+            at = ahead == k
+            out.update(logit_histograms(y[at], prob[at], f"{AHEAD_GROUP}/k{k}"))
     return out
+
+
+def histogram_auroc(counts: Mapping[str, float], prefix: str) -> float:
+    """``binned_auroc`` of the pooled ``<prefix>/hist_pos|hist_neg`` counts."""
+    return binned_auroc(
+        *(
+            np.array([counts.get(f"{prefix}/hist_{side}/{j}", 0.0) for j in BINS])
+            for side in ("pos", "neg")
+        )
+    )
 
 
 def binned_auroc(positives: np.ndarray, negatives: np.ndarray) -> float:
@@ -106,7 +140,8 @@ def event_episode(model: WorldModel, env, seed: int, horizon: int) -> dict[str, 
     collided = bool(episode["events"][:, :2].any())
     if not collided:
         return {"kept": 0.0}
-    return {"kept": 1.0, **confusion(*predicted_events(model, episode, horizon))}
+    truth, probability, ahead = predicted_events(model, episode, horizon)
+    return {"kept": 1.0, **confusion(truth, probability, ahead=ahead)}
 
 
 def scores(counts: Mapping[str, float]) -> dict[str, float]:
@@ -124,11 +159,13 @@ def scores(counts: Mapping[str, float]) -> dict[str, float]:
         p_pos, p_neg = (counts.get(f"{name}/{k}", 0.0) for k in ("p_pos", "p_neg"))
         out[f"{name}/mean_p_pos"] = p_pos / (tp + fn) if tp + fn else float("nan")
         out[f"{name}/mean_p_neg"] = p_neg / (fp + tn) if fp + tn else float("nan")
-        bins = range(len(LOGIT_EDGES) - 1)
-        out[f"{name}/auroc"] = binned_auroc(
-            *(
-                np.array([counts.get(f"{name}/hist_{side}/{j}", 0.0) for j in bins])
-                for side in ("pos", "neg")
-            )
-        )
+        out[f"{name}/auroc"] = histogram_auroc(counts, name)
+    for k in steps_ahead(counts):
+        out[f"{AHEAD_GROUP}/auroc_k{k}"] = histogram_auroc(counts, f"{AHEAD_GROUP}/k{k}")
     return out
+
+
+def steps_ahead(counts: Mapping[str, float]) -> list[int]:
+    """The steps ahead ``k`` that ``counts`` hold any-collision histograms of, in order."""
+    start = f"{AHEAD_GROUP}/k"
+    return sorted({int(key[len(start) :].split("/")[0]) for key in counts if key.startswith(start)})
