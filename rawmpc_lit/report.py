@@ -61,7 +61,7 @@ def seed_value(run: pd.DataFrame, column: str) -> float:
         if "kept" not in wide:
             return math.nan
         pooled = wide[wide["kept"] > 0].sum().to_dict()
-        return events.scores(pooled)[column]
+        return events.scores(pooled).get(column, math.nan)  # e.g. no per-k histograms stored
     raise ValueError(f"unknown metric column {column!r}")
 
 

@@ -151,6 +151,19 @@ def test_collision_rate_is_better_lower_in_bold_and_in_verdicts() -> None:
     assert verdicts["random_candidates"] == "reproduced"  # 66.7 points fewer on every seed
 
 
+def test_an_event_column_a_run_has_no_counts_for_is_missing_not_an_error() -> None:
+    run = pd.DataFrame(
+        {
+            "scenario": "highway",
+            "route_seed": 0,
+            "metric": ["kept", "any_collision/tp", "any_collision/fn"],
+            "value": [1.0, 3.0, 1.0],
+        }
+    )  # stored before the per-step-ahead histograms existed
+    assert report.seed_value(run, "any_collision/recall") == pytest.approx(0.75)
+    assert np.isnan(report.seed_value(run, "any_collision/auroc_k1"))
+
+
 def run_sweep(tmp_path: Path, *overrides: str, wait: bool = True) -> subprocess.Popen:
     command = [
         sys.executable,
