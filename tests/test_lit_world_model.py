@@ -21,22 +21,31 @@ def loader(windows: dict[str, torch.Tensor]) -> DataLoader:
     return DataLoader(StackDataset(**windows), batch_size=4)
 
 
-def test_fit_logs_metrics_and_checkpoint_reloads(tmp_path) -> None:
-    torch.manual_seed(0)
-    windows = crash_windows()
-    module = WorldModelModule(dataclasses.asdict(preset("smoke")), lr=1e-3, max_steps=4)
+def fit(
+    module: WorldModelModule, windows: dict[str, torch.Tensor], tmp_path, **trainer_args
+) -> tuple[L.Trainer, ModelCheckpoint]:
+    """Fit ``module`` on ``windows`` (the same windows validate it) with CSV logs and a last
+    checkpoint under ``tmp_path``."""
     checkpoint = ModelCheckpoint(dirpath=tmp_path / "ckpt", save_last=True)
     trainer = L.Trainer(
         accelerator="cpu",
-        max_steps=4,
-        limit_val_batches=1,
-        val_check_interval=2,
         logger=CSVLogger(tmp_path),
         callbacks=[checkpoint],
         enable_progress_bar=False,
         enable_model_summary=False,
+        **trainer_args,
     )
     trainer.fit(module, loader(windows), loader(windows))
+    return trainer, checkpoint
+
+
+def test_fit_logs_metrics_and_checkpoint_reloads(tmp_path) -> None:
+    torch.manual_seed(0)
+    windows = crash_windows()
+    module = WorldModelModule(dataclasses.asdict(preset("smoke")), lr=1e-3, max_steps=4)
+    trainer, checkpoint = fit(
+        module, windows, tmp_path, max_steps=4, limit_val_batches=1, val_check_interval=2
+    )
     logged = trainer.callback_metrics
     for key in (
         "train/loss_total",
@@ -61,18 +70,10 @@ def test_event_balance_counts_the_training_steps_and_checkpoints_them(tmp_path) 
     torch.manual_seed(0)
     windows = crash_windows()
     module = WorldModelModule(dataclasses.asdict(preset("smoke")), max_steps=2, event_balance=True)
-    checkpoint = ModelCheckpoint(dirpath=tmp_path / "ckpt", save_last=True)
-    trainer = L.Trainer(  # validation (sanity steps, then after each step) must count nothing
-        accelerator="cpu",
-        max_steps=2,
-        val_check_interval=1,
-        num_sanity_val_steps=2,
-        logger=CSVLogger(tmp_path),
-        callbacks=[checkpoint],
-        enable_progress_bar=False,
-        enable_model_summary=False,
+    # validation (sanity steps, then after each step) must count nothing
+    trainer, checkpoint = fit(
+        module, windows, tmp_path, max_steps=2, val_check_interval=1, num_sanity_val_steps=2
     )
-    trainer.fit(module, loader(windows), loader(windows))
     seen = [batch for batch, _ in zip(loader(windows), range(2), strict=False)]
     h = module.model.cfg.history
     valid = torch.cat([b["mask"][:, h:].flatten().bool() for b in seen])
