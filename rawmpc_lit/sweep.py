@@ -14,6 +14,7 @@ When every job is done, ``ReportCallback`` writes the report (``rawmpc_lit.repor
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from typing import Any
 
 import hydra
@@ -30,12 +31,14 @@ from rawmpc_lit.paths import CONFIG_DIR
 log = logging.getLogger(__name__)
 
 
-def row_overrides(cfg: DictConfig, row: str) -> list[str]:
-    """The overrides that make ``row`` of the ablation (the ablation's own ones first)."""
+def row_overrides(cfg: DictConfig, row: str, command: Sequence[str] = ()) -> list[str]:
+    """The overrides that make ``row`` of the ablation: the ablation's own ones, then the
+    ``command``'s (which may change them, e.g. more event episodes), then the row's (which define
+    it)."""
     rows = cfg.ablation.rows
     if row not in rows:
         raise ValueError(f"ablation {cfg.ablation.name!r} has no row {row!r}; rows: {list(rows)}")
-    return [*cfg.ablation.get("overrides", []), *rows[row]]
+    return [*cfg.ablation.get("overrides", []), *command, *rows[row]]
 
 
 def compose_sweep(overrides: list[str]) -> DictConfig:
@@ -47,10 +50,10 @@ def compose_sweep(overrides: list[str]) -> DictConfig:
 
 
 def job(cfg: DictConfig, overrides: list[str]) -> float:
-    """Train and evaluate one row x seed (the command's overrides, then the row's); returns its
-    mean driving score."""
+    """Train and evaluate one row x seed (``row_overrides`` with the command's); returns its mean
+    driving score."""
     torch.set_num_threads(cfg.threads)
-    row_cfg = compose_sweep([*overrides, *row_overrides(cfg, cfg.ablation.row)])
+    row_cfg = compose_sweep(row_overrides(cfg, cfg.ablation.row, overrides))
     summary = evaluate(row_cfg)
     return float(summary.iloc[0].get("DS/mean", float("nan")))
 

@@ -50,6 +50,17 @@ def test_every_row_of_every_ablation_composes(name) -> None:
         assert row_cfg.run_id == f"{name}/{row}/seed0"
 
 
+def test_the_command_line_changes_an_ablations_own_overrides_but_not_its_rows() -> None:
+    cfg = sweep_cfg("ablation=events")  # its own: eval.routes=0, eval.events.episodes=6
+    command = ["ablation=events", "ablation.row=balanced", "eval.events.episodes=30"]
+    job = sweep_cfg(*row_overrides(cfg, "balanced", [*command, "train.event_balance=false"]))
+    assert job.eval.events.episodes == 30 and job.eval.routes == 0
+    assert job.train.event_balance is True  # the row's override defines the row
+    assert sweep_cfg(*row_overrides(cfg, "full", command)).eval.events.episodes == 30
+    with pytest.raises(ValueError, match="no row 'nope'"):
+        row_overrides(cfg, "nope", command)
+
+
 @pytest.mark.parametrize("name", ABLATIONS)
 def test_every_spec_names_real_rows_and_metrics(name) -> None:
     a = sweep_cfg(f"ablation={name}").ablation
