@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import pytest
 import torch
+import torch.nn.functional as F
 from helpers import SCALES, crash_windows, preset
 
 from rawmpc_lit.env import EVENT_TYPES, SEG_CLASSES
 from rawmpc_lit.models import WorldModel, world_model_losses
 from rawmpc_lit.models.transformer import block_causal_mask
-from rawmpc_lit.models.world_model import balanced_event_weights
+from rawmpc_lit.models.world_model import (
+    balanced_event_weights,
+    class_balanced_weights,
+    segmentation_loss,
+)
 
 
 def random_batch(cfg, batch: int = 1, horizon: int = 2) -> dict[str, torch.Tensor]:
@@ -75,8 +80,9 @@ def test_balanced_weights_make_the_base_rate_read_as_even() -> None:
 
 def test_event_pos_weight_weighs_each_types_positive_steps() -> None:
     """Weights 2 / 3 / 5 / 7 per event type; only the third type happens, at every step: L_event
-    is the mean over steps and types of 5 * softplus(-x) there and softplus(x) elsewhere."""
-    cfg = preset("smoke")
+    is the mean over steps and types of 5 * softplus(-x) there and softplus(x) elsewhere (the
+    predicted steps only: the returned decoding has no others)."""
+    cfg = preset("smoke", decode_observed=False)
     model = WorldModel(cfg)
     weight = torch.tensor([2.0, 3.0, 5.0, 7.0])
     batch = random_batch(cfg, batch=2, horizon=3)
@@ -95,6 +101,52 @@ def test_event_pos_weight_weighs_each_types_positive_steps() -> None:
     assert weighted["event"].item() > plain["event"].item()
     for term in ("world", "ego", "seg"):
         assert weighted[term].item() == pytest.approx(plain[term].item(), rel=1e-6)
+
+
+@pytest.mark.parametrize("decode_observed", [True, False])
+def test_decode_observed_adds_the_current_frame_to_the_decoders_losses(
+    decode_observed: bool,
+) -> None:
+    torch.manual_seed(0)
+    model = WorldModel(preset("smoke", decode_observed=decode_observed))
+    batch = random_batch(model.cfg, batch=2, horizon=3)
+    now = model.cfg.history - 1
+    changed = {k: v.clone() for k, v in batch.items()}
+    changed["seg"][:, now] = (changed["seg"][:, now] + 1) % len(SEG_CLASSES)
+    changed["events"][:, now] = 1 - changed["events"][:, now]
+    with torch.no_grad():
+        a, decoded = world_model_losses(model, batch)
+        b, _ = world_model_losses(model, changed)
+    assert decoded.event_logits.shape[1] == 3  # the returned decoding: predicted steps only
+    for term in ("seg", "event"):
+        assert (a[term] != b[term]).item() == decode_observed, term
+    for term in ("world", "ego"):  # the current frame's labels are no target of these
+        torch.testing.assert_close(a[term], b[term])
+
+
+def test_class_balanced_weights_known_answers() -> None:
+    labels = torch.tensor([[0, 0], [0, 1]])  # shares 3/4 and 1/4; class 2 absent
+    weights = class_balanced_weights(labels, 3)
+    torch.testing.assert_close(weights, torch.tensor([(4 / 3) ** 0.5, 2.0, 0.0]))
+
+
+def test_class_balance_weighs_a_missed_rare_class_up() -> None:
+    seg = torch.zeros(1, 8, 8, dtype=torch.long)
+    seg[0, :2, :2] = 1  # a rare class: 4 of 64 cells
+    logits = torch.zeros(1, 3, 8, 8)
+    logits[:, 0] = 4.0  # confident in the common class everywhere: the rare cells are missed
+    plain = segmentation_loss(logits, seg)
+    balanced = segmentation_loss(logits, seg, class_balance=True)
+    ce = F.cross_entropy(logits, seg, reduction="none")[0]
+    w = torch.where(seg[0] == 1, 4.0, (64 / 60) ** 0.5)
+    torch.testing.assert_close(balanced["seg_ce"], (w * ce).sum() / w.sum())
+    assert balanced["seg_ce"] > 2 * plain["seg_ce"]
+    for term in ("seg_focal", "seg_dice"):  # only L_cls is weighed
+        torch.testing.assert_close(balanced[term], plain[term])
+    uniform = torch.zeros(1, 3, 8, 8)  # the weights are normalised: chance stays log(C)
+    torch.testing.assert_close(
+        segmentation_loss(uniform, seg, class_balance=True)["seg_ce"], torch.log(torch.tensor(3.0))
+    )
 
 
 @pytest.mark.parametrize("seg_decoder", [True, False])
@@ -151,6 +203,7 @@ def test_batched_rollout_equals_single_rollouts() -> None:
 def test_rollout_does_not_depend_on_later_actions() -> None:
     torch.manual_seed(0)
     model = WorldModel(preset("smoke")).eval()
+    model.next_state.reset_parameters()  # full-size steps, as trained ones: actions show
     batch = random_batch(model.cfg, horizon=0)
     plans = torch.rand(1, 1, 5, 3)
     changed = plans.clone()
@@ -160,6 +213,21 @@ def test_rollout_does_not_depend_on_later_actions() -> None:
         b = model.predict(batch["bev"], batch["ego"], batch["actions"], changed)
     torch.testing.assert_close(a.events[:, :, :3], b.events[:, :, :3])  # causal in time
     assert not torch.allclose(a.events[:, :, 3:], b.events[:, :, 3:])
+
+
+@pytest.mark.parametrize("residual", [True, False])
+def test_untrained_residual_dynamics_hold_the_current_state(residual: bool) -> None:
+    torch.manual_seed(0)
+    model = WorldModel(preset("smoke", residual_dynamics=residual)).eval()
+    batch = random_batch(model.cfg, horizon=0)
+    with torch.no_grad():
+        cache, state = model.encode_history(batch["bev"], batch["ego"], batch["actions"])
+        states = model.rollout(cache, state, torch.rand(1, 3, 6, 3))
+    drift = (states - state[:, None, None]).norm(dim=(-2, -1)) / state.norm()
+    if residual:  # each step adds about 1 % of a fresh projection's change
+        assert 0 < drift.min() and drift.max() < 0.1
+    else:  # a fresh projection: the next state is nothing like the current one
+        assert drift.min() > 0.5
 
 
 def test_block_causal_mask_with_context_window() -> None:
@@ -212,7 +280,7 @@ def test_tiny_model_overfits_a_tiny_batch() -> None:
     # spike falls on the last step is luck.
     optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=1e-3)
     first = None
-    for _ in range(300):
+    for _ in range(400):
         losses, _ = world_model_losses(model, batch)
         if first is None:
             first = {k: float(v.detach()) for k, v in losses.items()}
@@ -222,8 +290,10 @@ def test_tiny_model_overfits_a_tiny_batch() -> None:
         model.update_target()
     with torch.no_grad():
         final, _ = world_model_losses(model, batch)
-    for name in ("world", "ego", "event", "seg"):
-        assert float(final[name]) <= 0.1 * first[name], (name, first[name], float(final[name]))
+    # The untrained residual rollout holds the current state, so L_world starts at what holding
+    # it scores; the rest start at an untrained decoder's loss.
+    for name, share in (("world", 0.25), ("ego", 0.1), ("event", 0.1), ("seg", 0.1)):
+        assert float(final[name]) <= share * first[name], (name, first[name], float(final[name]))
 
 
 @pytest.mark.parametrize("scale", SCALES)

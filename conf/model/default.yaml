@@ -5,4 +5,7 @@ ego_tokens: 4
 action_tokens: 3
 semantic_guidance: true # Eq. 4 fusion of the segmentation logits into the event decoder
 seg_decoder: true       # the segmentation branch and its loss (Table 4)
+decode_observed: true   # the decoders also learn from the encoded current frame (step 0)
+seg_class_balance: true # L_cls weighs each class by 1/sqrt(its share of the cells)
 ema_decay: 0.99         # target encoder of L_world
+residual_dynamics: true # each rollout step predicts the change of the state tokens

@@ -33,8 +33,18 @@ class WorldModelConfig:
     """Eq. 4: fuse the segmentation attention logits into the event decoder."""
     seg_decoder: bool = True
     """The segmentation branch and its supervision (Table 4, 'w/o segmentation decoder')."""
+    decode_observed: bool = True
+    """The decoders' losses also read the observed current state (step 0), not only the predicted
+    ones: the encoder learns what the decoders need from the frames themselves."""
+    seg_class_balance: bool = True
+    """``L_cls`` of Eq. 8 weighs each class's cells by the inverse square root of its share of the
+    batch's cells, as SegViT's per-mask losses weigh every class alike; false: a plain per-cell
+    cross-entropy, which the road and off-road cells dominate (vehicles are about 1 % of them)."""
     ema_decay: float = 0.99
     """Decay of the target encoder that produces L_world's targets."""
+    residual_dynamics: bool = True
+    """Each rollout step predicts the change of the state tokens, near zero at initialisation (the
+    untrained rollout about holds the current state); false: the next state itself."""
 
     def __post_init__(self) -> None:
         if self.raster_size % self.patch_size:

@@ -32,6 +32,10 @@ from rawmpc_lit.models.decoders import (
 from rawmpc_lit.models.encoders import ActionEncoder, StateEncoder
 from rawmpc_lit.models.transformer import BlockCausalTransformer, KVCache
 
+RESIDUAL_INIT_SCALE = 0.01
+"""Under ``residual_dynamics``, the next-state projection's initial weights are scaled by this:
+each step's change starts near zero (not at zero, so every parameter gets a gradient at once)."""
+
 
 @dataclass
 class Decoded:
@@ -46,6 +50,14 @@ class Decoded:
     seg_logits: torch.Tensor | None
     """``(..., classes, H, W)``"""
     fusion_input: torch.Tensor | None = None
+
+    def steps(self, index: slice) -> Decoded:
+        """The outputs of the steps ``index`` of a ``(B, T, ...)`` batch of decoded sequences."""
+        return Decoded(
+            *(None if x is None else x[:, index] for x in (self.event_logits, self.ego)),
+            *(None if x is None else x[:, index] for x in (self.z_c, self.seg_logits)),
+            None if self.fusion_input is None else self.fusion_input[:, index],
+        )
 
 
 @dataclass
@@ -93,6 +105,10 @@ class WorldModel(nn.Module):
             d, cfg.layers, cfg.heads, cfg.ff_mult, cfg.block_tokens, cfg.history
         )
         self.next_state = nn.Linear(d, d)
+        if cfg.residual_dynamics:  # the untrained rollout about holds the current state
+            with torch.no_grad():
+                self.next_state.weight.mul_(RESIDUAL_INIT_SCALE)
+                self.next_state.bias.zero_()
         self.seg_decoder = SegmentationDecoder(cfg) if cfg.seg_decoder else None
         self.event_decoder = EventDecoder(cfg)
         self.ego_decoder = EgoDecoder(cfg)
@@ -149,7 +165,7 @@ class WorldModel(nn.Module):
         for k in range(horizon):
             block = torch.cat([current + state_bias[k], action_tokens[:, k]], dim=1)
             out, cache = self.transformer(block, cache)
-            current = self.next_state(out[:, :s_tok])
+            current = self._next(current, out[:, :s_tok])
             states.append(current)
         return torch.stack(states, dim=1).reshape(b, n, horizon, *state.shape[1:])
 
@@ -172,7 +188,13 @@ class WorldModel(nn.Module):
             dim=1,
         )
         out, cache = self.transformer(block, cache)
-        return self.next_state(out[:, :s_tok]), cache
+        return self._next(state, out[:, :s_tok]), cache
+
+    def _next(self, state: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
+        """The next state from the transformer's outputs ``out`` at the current ``state``'s
+        positions: their projection, added to ``state`` under ``residual_dynamics``."""
+        step = self.next_state(out)
+        return state + step if self.cfg.residual_dynamics else step
 
     # -- decoding --------------------------------------------------------------------------
     def decode(self, states: torch.Tensor, masks: bool = True, explain: bool = False) -> Decoded:
@@ -231,12 +253,24 @@ def dice_loss(logits: torch.Tensor, target: torch.Tensor, eps: float = 1.0) -> t
     return (1 - dice).mean()
 
 
-def segmentation_loss(logits: torch.Tensor, seg: torch.Tensor) -> dict[str, torch.Tensor]:
+def class_balanced_weights(labels: torch.Tensor, num_classes: int) -> torch.Tensor:
+    """Per-class weights ``(num_classes,)`` of a cross-entropy over ``labels``: the inverse square
+    root of each class's share of the labelled cells (0 for a class with none)."""
+    counts = torch.bincount(labels.flatten(), minlength=num_classes).float()
+    return torch.where(counts > 0, (counts.sum() / counts.clamp(min=1)).sqrt(), 0.0)
+
+
+def segmentation_loss(
+    logits: torch.Tensor, seg: torch.Tensor, class_balance: bool = False
+) -> dict[str, torch.Tensor]:
     """Eq. 8, ``L_seg = L_cls + L_focal + L_dice``; logits ``(B, C, H, W)``, labels
-    ``(B, H, W)``."""
-    one_hot = F.one_hot(seg.long(), logits.shape[1]).permute(0, 3, 1, 2).float()
+    ``(B, H, W)``. ``class_balance`` weighs the cells of ``L_cls`` (a per-cell cross-entropy) by
+    ``class_balanced_weights`` of the batch's labels."""
+    labels = seg.long()
+    one_hot = F.one_hot(labels, logits.shape[1]).permute(0, 3, 1, 2).float()
+    weight = class_balanced_weights(labels, logits.shape[1]) if class_balance else None
     return {
-        "seg_ce": F.cross_entropy(logits, seg.long()),
+        "seg_ce": F.cross_entropy(logits, labels, weight=weight),
         "seg_focal": focal_loss(logits, one_hot),
         "seg_dice": dice_loss(logits, one_hot),
     }
@@ -277,11 +311,8 @@ def world_model_losses(
     h = model.cfg.history
     horizon = batch["bev"].shape[1] - h
     mask = batch.get("mask")
-    valid = (
-        torch.ones(batch["bev"].shape[0], horizon, device=batch["bev"].device)
-        if mask is None
-        else mask[:, h:].float()
-    )
+    if mask is None:
+        mask = torch.ones(batch["bev"].shape[:2], dtype=torch.bool, device=batch["bev"].device)
     cache, state = model.encode_history(
         batch["bev"][:, :h], batch["ego"][:, :h], batch["actions"][:, : h - 1]
     )
@@ -290,25 +321,31 @@ def world_model_losses(
     ]
     with torch.no_grad():
         target = model.target_encoder(batch["bev"][:, h:], batch["ego"][:, h:])
-    decoded = model.decode(predicted, masks=model.seg_decoder is not None)
-    ego_target = ego_frame_targets(batch["ego"][:, h - 1], batch["ego"][:, h:])
+    # The decoded steps: the predicted ones, after the observed current one if it is decoded too.
+    first = h - 1 if model.cfg.decode_observed else h
+    states = torch.cat([state[:, None], predicted], dim=1) if first < h else predicted
+    decoded = model.decode(states, masks=model.seg_decoder is not None)
+    valid = mask[:, first:].float()
+    ego_target = ego_frame_targets(batch["ego"][:, h - 1], batch["ego"][:, first:])
     event_bce = F.binary_cross_entropy_with_logits(
         decoded.event_logits,
-        batch["events"][:, h:],
+        batch["events"][:, first:],
         reduction="none",
         pos_weight=event_pos_weight,
     )
     losses = {
-        "world": _masked_mean((predicted - target).pow(2), valid),
+        "world": _masked_mean((predicted - target).pow(2), mask[:, h:].float()),
         "ego": _masked_mean((decoded.ego - ego_target).pow(2), valid),
         "event": _masked_mean(event_bce, valid),
     }
     if decoded.seg_logits is not None:
         steps = valid.flatten().bool()
         seg = segmentation_loss(
-            decoded.seg_logits.flatten(0, 1)[steps], batch["seg"][:, h:].flatten(0, 1)[steps]
+            decoded.seg_logits.flatten(0, 1)[steps],
+            batch["seg"][:, first:].flatten(0, 1)[steps],
+            model.cfg.seg_class_balance,
         )
         losses.update(seg)
         losses["seg"] = seg["seg_ce"] + seg["seg_focal"] + seg["seg_dice"]
     losses["total"] = losses["world"] + losses["ego"] + losses["event"] + losses.get("seg", 0.0)
-    return losses, decoded
+    return losses, decoded.steps(slice(h - first, None))
