@@ -1,4 +1,5 @@
-"""The probes find a mark the frames show (high AUROC), and not one they do not (~0.5)."""
+"""The probes find a mark the frames show (high AUROC), and not one they do not (~0.5); the
+segmentation IoU and rollout errors have known answers."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import numpy as np
 import torch
 from helpers import preset
 
-from rawmpc_lit.eval.probe import encode, encoder_probe, raw_probe
+from rawmpc_lit.eval.probe import class_iou, encode, encoder_probe, raw_probe, rollout_errors
 from rawmpc_lit.models import WorldModel
 
 
@@ -45,3 +46,47 @@ def test_the_raw_bev_probe_finds_the_mark_and_not_noise() -> None:
     assert found["auroc"] > 0.95 and found["train_positives"] == labels.sum()
     unmarked = (frames(200, np.zeros(200, bool), rng), torch.from_numpy(test_labels))
     assert abs(raw_probe(train, unmarked, steps=100)["auroc"] - 0.5) < 0.15
+
+
+def test_class_iou_known_answers() -> None:
+    truth = np.zeros((2, 4, 4), int)
+    truth[0, :2] = 1  # class 1: 8 of the 32 cells
+    assert class_iou(truth, truth)["off_road"] == 1.0 and class_iou(truth, truth)["road"] == 1.0
+    blind = class_iou(np.zeros_like(truth), truth)  # everything called class 0
+    assert blind["off_road"] == 24 / 32 and blind["road"] == 0.0
+    assert np.isnan(blind["vehicle"])  # in neither map
+    shifted = np.zeros_like(truth)
+    shifted[0, 1:3] = 1  # 4 of the 8 cells right, 4 more wrong
+    assert class_iou(shifted, truth)["road"] == 4 / 12
+
+
+def static_episode(steps: int, seed: int) -> dict[str, np.ndarray]:
+    """``steps`` actions between ``steps + 1`` copies of one random frame."""
+    rng = np.random.default_rng(seed)
+    frame = rng.random((5, 64, 64), dtype=np.float32)
+    return {
+        "bev": np.repeat(frame[None], steps + 1, axis=0),
+        "seg": np.zeros((steps + 1, 64, 64), np.uint8),
+        "ego": np.repeat(rng.standard_normal((1, 7)).astype(np.float32), steps + 1, axis=0),
+        "events": np.zeros((steps + 1, 4), np.float32),
+        "actions": rng.random((steps, 3), dtype=np.float32),
+    }
+
+
+def test_rollout_errors_count_the_steps_inside_and_holding_a_static_scene_is_exact() -> None:
+    torch.manual_seed(0)
+    model = WorldModel(preset("smoke")).eval()
+    errors = rollout_errors(model, [static_episode(6, 0), static_episode(2, 1)], horizon=3)
+    # Windows anchored on every step with a next one; step k lies inside for 7 - k and 3 - k.
+    assert errors["steps"] == [6 + 2, 5 + 1, 4 + 0]
+    assert max(errors["hold"]) < 1e-9  # nothing moves: the current state is the answer
+    assert all(e > 0 for e in errors["rollout"])
+    model.next_state.reset_parameters()  # a full-size step: the rollout leaves the state
+    assert all(
+        far > near
+        for far, near in zip(
+            rollout_errors(model, [static_episode(6, 0)], horizon=3)["rollout"],
+            errors["rollout"],
+            strict=True,
+        )
+    )

@@ -107,6 +107,29 @@ def test_a_checkpoint_without_event_counts_loads_with_none_counted(tmp_path) -> 
         torch.testing.assert_close(a, b, msg=name)
 
 
+def test_a_checkpoint_from_before_the_model_switches_keeps_its_dynamics(tmp_path) -> None:
+    module = WorldModelModule(dataclasses.asdict(preset("smoke", residual_dynamics=False)))
+    trainer = L.Trainer(accelerator="cpu", logger=False, enable_progress_bar=False)
+    trainer.strategy.connect(module)
+    trainer.save_checkpoint(tmp_path / "new.ckpt")
+    checkpoint = torch.load(tmp_path / "new.ckpt", weights_only=False)
+    for name in ("residual_dynamics", "decode_observed", "seg_class_balance"):
+        del checkpoint["hyper_parameters"]["model"][name]
+    torch.save(checkpoint, tmp_path / "old.ckpt")
+    restored = WorldModelModule.load_from_checkpoint(tmp_path / "old.ckpt")
+    cfg = restored.model.cfg
+    assert not (cfg.residual_dynamics or cfg.decode_observed or cfg.seg_class_balance)
+    assert restored.hparams.model["residual_dynamics"] is False
+    state = torch.randn(1, cfg.state_tokens, cfg.d_model)
+    actions = torch.rand(1, 2, 3, 3)
+    with torch.no_grad():  # the next state itself, as it was trained: the saved module's rollout
+        torch.testing.assert_close(
+            restored.model.rollout(None, state, actions), module.model.rollout(None, state, actions)
+        )
+    fresh = WorldModelModule.load_from_checkpoint(tmp_path / "new.ckpt")
+    assert fresh.model.cfg == module.model.cfg  # a checkpoint that saved them keeps them
+
+
 def test_plain_bce_has_no_event_weight() -> None:
     module = WorldModelModule(dataclasses.asdict(preset("smoke")))
     assert module.event_pos_weight() is None

@@ -12,6 +12,15 @@ run's ``eval.first_seed`` onwards, segments of its ``planner.horizon``):
 No rollout is involved. When the world model's own event heads fail: a low ``encoder`` AUROC with
 a high ``raw_bev`` one points at the representation of a frame, two low ones at the data (too few
 or unlike the held-out collisions), two high ones at the predicted dynamics.
+
+Two more readings of the world model itself, on the same held-out episodes:
+
+- ``segmentation_iou``: per class, the IoU of the segmentation decoded from the encoder's state of
+  each observed frame (cells summed over all frames); a class at 0 is one the state does not keep;
+- ``rollout``: per step ahead ``k``, the mean squared error of the rolled-out state tokens (the
+  executed actions, windows padded as in training) against the target encoder's state of the
+  frame reached, next to that of holding the current state: a rollout above ``hold`` predicts
+  less than doing nothing.
 """
 
 from __future__ import annotations
@@ -29,9 +38,10 @@ from torch import nn
 from torchmetrics.functional.classification import binary_auroc
 
 from rawmpc_lit.agents.bc import DrivingEncoder
-from rawmpc_lit.env import make_env, make_env_from_cfg
+from rawmpc_lit.env import SEG_CLASSES, make_env, make_env_from_cfg
 from rawmpc_lit.eval.events import risky_episode
 from rawmpc_lit.lit.replay import ReplayBuffer
+from rawmpc_lit.lit.windows import Episode, episode_windows
 from rawmpc_lit.lit.world_model_module import WorldModelModule
 from rawmpc_lit.models.decoders import EventDecoder
 from rawmpc_lit.models.world_model import WorldModel
@@ -138,6 +148,59 @@ def raw_probe(
     )
 
 
+def class_iou(predicted: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """IoU of each of ``SEG_CLASSES`` between label maps of any shape, cells summed over all of
+    them (NaN for a class in neither)."""
+    out = {}
+    for c, name in enumerate(SEG_CLASSES):
+        p, t = predicted == c, truth == c
+        union = int((p | t).sum())
+        out[name] = int((p & t).sum()) / union if union else float("nan")
+    return out
+
+
+@torch.no_grad()
+def segmentation_iou(model: WorldModel, episodes: list[Episode]) -> dict[str, float]:
+    """``class_iou`` of the segmentation decoded from the encoder's state of every frame."""
+    if model.seg_decoder is None:
+        return {}
+    predicted = []
+    for episode in episodes:
+        for bev, ego in _chunks((_tensor(episode["bev"]), _tensor(episode["ego"]))):
+            state = model.encoder(bev[:, None], ego[:, None])[:, 0]
+            predicted.append(model.decode(state).seg_logits.argmax(1).numpy())
+    truth = np.concatenate([e["seg"] for e in episodes])
+    return class_iou(np.concatenate(predicted), truth)
+
+
+@torch.no_grad()
+def rollout_errors(
+    model: WorldModel, episodes: list[Episode], horizon: int
+) -> dict[str, list[float]]:
+    """Per step ahead ``k = 1..horizon``: the mean squared error of the rollout's state tokens
+    (``rollout``) and of the current state's (``hold``) against the target encoder's state of the
+    frame reached, over the steps of padded windows inside their episode; ``steps``: how many."""
+    h = model.cfg.history
+    sums = {"rollout": np.zeros(horizon), "hold": np.zeros(horizon)}
+    steps = np.zeros(horizon)
+    for episode in episodes:
+        w = {k: v.float() for k, v in episode_windows(episode, h, horizon, padded=True).items()}
+        cache, state = model.encode_history(
+            w["bev"][:, :h], w["ego"][:, :h], w["actions"][:, : h - 1]
+        )
+        rolled = model.rollout(cache, state, w["actions"][:, None, h - 1 :])[:, 0]
+        reached = model.target_encoder(w["bev"][:, h:], w["ego"][:, h:])
+        now = model.target_encoder(w["bev"][:, h - 1 : h], w["ego"][:, h - 1 : h])
+        inside = w["mask"][:, h:].numpy().astype(bool)
+        for name, states in (("rollout", rolled), ("hold", now)):
+            error = (states - reached).pow(2).mean(dim=(-2, -1)).numpy()
+            sums[name] += np.where(inside, error, 0.0).sum(axis=0)
+        steps += inside.sum(axis=0)
+    out = {name: (total / np.maximum(steps, 1)).tolist() for name, total in sums.items()}
+    out["steps"] = steps.astype(int).tolist()
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rawmpc_lit.eval.probe", description=__doc__)
     parser.add_argument("--run", type=Path, required=True, help="a finished training run dir")
@@ -177,6 +240,8 @@ def main(argv: list[str] | None = None) -> int:
             args.steps,
         ),
         "raw_bev": raw_probe((train_frames, labels), (test_frames, test_labels), args.steps),
+        "segmentation_iou": segmentation_iou(model, episodes),
+        "rollout": rollout_errors(model, episodes, cfg.planner.horizon),
     }
     print(json.dumps(results, indent=2))
     return 0

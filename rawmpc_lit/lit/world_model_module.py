@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
@@ -18,6 +19,13 @@ from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.models import WorldModel, WorldModelConfig, world_model_losses
 from rawmpc_lit.models.decoders import EGO_TARGET_SCALES
 from rawmpc_lit.models.world_model import balanced_event_weights, ego_frame_targets
+
+LEGACY_MODEL_SWITCHES = {
+    "residual_dynamics": False,
+    "decode_observed": False,
+    "seg_class_balance": False,
+}
+"""What a checkpoint saved before these world-model switches existed was trained with."""
 
 
 class WorldModelModule(L.LightningModule):
@@ -76,6 +84,11 @@ class WorldModelModule(L.LightningModule):
         state = checkpoint["state_dict"]
         for name in ("event_positives", "event_steps"):
             state.setdefault(name, torch.zeros_like(getattr(self, name)))
+        saved = checkpoint.get("hyper_parameters", {}).get("model", {})
+        legacy = {k: v for k, v in LEGACY_MODEL_SWITCHES.items() if k not in saved}
+        if legacy:
+            self.model.cfg = dataclasses.replace(self.model.cfg, **legacy)
+            self.hparams.model.update(legacy)
 
     def event_pos_weight(self) -> torch.Tensor | None:
         """L_event's weight of each event type's positive steps (``None``: plain BCE)."""
