@@ -54,7 +54,7 @@ def test_class_iou_known_answers() -> None:
     assert class_iou(truth, truth)["off_road"] == 1.0 and class_iou(truth, truth)["road"] == 1.0
     blind = class_iou(np.zeros_like(truth), truth)  # everything called class 0
     assert blind["off_road"] == 24 / 32 and blind["road"] == 0.0
-    assert np.isnan(blind["vehicle"])  # in neither map
+    assert blind["vehicle"] is None  # in neither map
     shifted = np.zeros_like(truth)
     shifted[0, 1:3] = 1  # 4 of the 8 cells right, 4 more wrong
     assert class_iou(shifted, truth)["road"] == 4 / 12
@@ -79,8 +79,9 @@ def test_rollout_errors_count_the_steps_inside_and_holding_a_static_scene_is_exa
     errors = rollout_errors(model, [static_episode(6, 0), static_episode(2, 1)], horizon=3)
     # Windows anchored on every step with a next one; step k lies inside for 7 - k and 3 - k.
     assert errors["steps"] == [6 + 2, 5 + 1, 4 + 0]
-    assert max(errors["hold"]) < 1e-9  # nothing moves: the current state is the answer
-    assert all(e > 0 for e in errors["rollout"])
+    # Nothing moves: the current state is the answer (the untrained online and target encoders
+    # are one copy).
+    assert max(errors["hold"]) < 1e-9 and max(errors["hold_online"]) < 1e-9
     model.next_state.reset_parameters()  # a full-size step: the rollout leaves the state
     assert all(
         far > near

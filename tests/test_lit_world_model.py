@@ -120,6 +120,7 @@ def test_a_checkpoint_from_before_the_model_switches_keeps_its_dynamics(tmp_path
     cfg = restored.model.cfg
     assert not (cfg.residual_dynamics or cfg.decode_observed or cfg.seg_class_balance)
     assert restored.hparams.model["residual_dynamics"] is False
+    assert restored.model.encoder.cfg is cfg and restored.model.event_decoder.cfg is cfg
     state = torch.randn(1, cfg.state_tokens, cfg.d_model)
     actions = torch.rand(1, 2, 3, 3)
     with torch.no_grad():  # the next state itself, as it was trained: the saved module's rollout

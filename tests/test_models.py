@@ -117,16 +117,22 @@ def test_decode_observed_adds_the_current_frame_to_the_decoders_losses(
     with torch.no_grad():
         a, decoded = world_model_losses(model, batch)
         b, _ = world_model_losses(model, changed)
-    assert decoded.event_logits.shape[1] == 3  # the returned decoding: predicted steps only
+        h = model.cfg.history
+        cache, state = model.encode_history(
+            batch["bev"][:, :h], batch["ego"][:, :h], batch["actions"][:, : h - 1]
+        )
+        predicted = model.rollout(cache, state, batch["actions"][:, None, h - 1 :])[:, 0]
+        expected = model.decode(predicted)
+    for name in ("event_logits", "ego", "z_c", "seg_logits"):  # returned: the predicted steps
+        torch.testing.assert_close(getattr(decoded, name), getattr(expected, name), msg=name)
     for term in ("seg", "event"):
         assert (a[term] != b[term]).item() == decode_observed, term
-    for term in ("world", "ego"):  # the current frame's labels are no target of these
-        torch.testing.assert_close(a[term], b[term])
+    torch.testing.assert_close(a["world"], b["world"])  # the current frame is no target of it
 
 
 def test_class_balanced_weights_known_answers() -> None:
-    labels = torch.tensor([[0, 0], [0, 1]])  # shares 3/4 and 1/4; class 2 absent
-    weights = class_balanced_weights(labels, 3)
+    counts = torch.tensor([3, 1, 0])  # shares 3/4 and 1/4; class 2 absent
+    weights = class_balanced_weights(counts)
     torch.testing.assert_close(weights, torch.tensor([(4 / 3) ** 0.5, 2.0, 0.0]))
 
 

@@ -16,11 +16,13 @@ or unlike the held-out collisions), two high ones at the predicted dynamics.
 Two more readings of the world model itself, on the same held-out episodes:
 
 - ``segmentation_iou``: per class, the IoU of the segmentation decoded from the encoder's state of
-  each observed frame (cells summed over all frames); a class at 0 is one the state does not keep;
+  each observed frame (cells summed over all frames; null for a class in none); a class at 0 is
+  one the state does not keep;
 - ``rollout``: per step ahead ``k``, the mean squared error of the rolled-out state tokens (the
   executed actions, windows padded as in training) against the target encoder's state of the
-  frame reached, next to that of holding the current state: a rollout above ``hold`` predicts
-  less than doing nothing.
+  frame reached, next to that of holding the current state (the target encoder's, ``hold``, and
+  the online encoder's the rollout starts from, ``hold_online``): a rollout above
+  ``hold_online`` predicts less than doing nothing.
 """
 
 from __future__ import annotations
@@ -148,19 +150,19 @@ def raw_probe(
     )
 
 
-def class_iou(predicted: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+def class_iou(predicted: np.ndarray, truth: np.ndarray) -> dict[str, float | None]:
     """IoU of each of ``SEG_CLASSES`` between label maps of any shape, cells summed over all of
-    them (NaN for a class in neither)."""
-    out = {}
+    them (``None`` for a class in neither)."""
+    out: dict[str, float | None] = {}
     for c, name in enumerate(SEG_CLASSES):
         p, t = predicted == c, truth == c
         union = int((p | t).sum())
-        out[name] = int((p & t).sum()) / union if union else float("nan")
+        out[name] = int((p & t).sum()) / union if union else None
     return out
 
 
 @torch.no_grad()
-def segmentation_iou(model: WorldModel, episodes: list[Episode]) -> dict[str, float]:
+def segmentation_iou(model: WorldModel, episodes: list[Episode]) -> dict[str, float | None]:
     """``class_iou`` of the segmentation decoded from the encoder's state of every frame."""
     if model.seg_decoder is None:
         return {}
@@ -177,11 +179,13 @@ def segmentation_iou(model: WorldModel, episodes: list[Episode]) -> dict[str, fl
 def rollout_errors(
     model: WorldModel, episodes: list[Episode], horizon: int
 ) -> dict[str, list[float]]:
-    """Per step ahead ``k = 1..horizon``: the mean squared error of the rollout's state tokens
-    (``rollout``) and of the current state's (``hold``) against the target encoder's state of the
-    frame reached, over the steps of padded windows inside their episode; ``steps``: how many."""
+    """Per step ahead ``k = 1..horizon``: the mean squared error against the target encoder's
+    state of the frame reached, over the steps of padded windows inside their episode, of the
+    rollout's state tokens (``rollout``), of the target encoder's current state (``hold``) and of
+    the online encoder's current state the rollout starts from (``hold_online``: a rollout that
+    changes nothing); ``steps``: how many."""
     h = model.cfg.history
-    sums = {"rollout": np.zeros(horizon), "hold": np.zeros(horizon)}
+    sums = {name: np.zeros(horizon) for name in ("rollout", "hold", "hold_online")}
     steps = np.zeros(horizon)
     for episode in episodes:
         w = {k: v.float() for k, v in episode_windows(episode, h, horizon, padded=True).items()}
@@ -192,7 +196,8 @@ def rollout_errors(
         reached = model.target_encoder(w["bev"][:, h:], w["ego"][:, h:])
         now = model.target_encoder(w["bev"][:, h - 1 : h], w["ego"][:, h - 1 : h])
         inside = w["mask"][:, h:].numpy().astype(bool)
-        for name, states in (("rollout", rolled), ("hold", now)):
+        held = (("rollout", rolled), ("hold", now), ("hold_online", state[:, None]))
+        for name, states in held:
             error = (states - reached).pow(2).mean(dim=(-2, -1)).numpy()
             sums[name] += np.where(inside, error, 0.0).sum(axis=0)
         steps += inside.sum(axis=0)

@@ -38,10 +38,14 @@ class WorldModelModule(L.LightningModule):
     With ``event_balance``, L_event's positive steps of each event type are weighted by its
     negatives over its positives among the valid future steps of every training batch so far
     (``balanced_event_weights``, at most ``max_event_pos_weight``); without, L_event is the
-    paper's plain BCE. Validation and test losses are always the plain BCE, comparable across
-    runs. The counts (integers, untouched by precision casts) are part of the checkpoint, so a
-    resumed run goes on with them; a checkpoint from before they existed loads with none counted.
-    Under several devices each counts its own batches.
+    paper's plain BCE. The counts cover the predicted steps only, also where ``decode_observed``
+    adds the observed one to the loss. Validation and test losses are always the plain BCE,
+    comparable across runs with the same model switches (``decode_observed`` and
+    ``seg_class_balance`` change what the event, ego and segmentation losses cover). The counts
+    (integers, untouched by precision casts) are part of the checkpoint, so a resumed run goes on
+    with them; a checkpoint from before they existed loads with none counted. Under several
+    devices each counts its own batches. A checkpoint from before the model switches of
+    ``LEGACY_MODEL_SWITCHES`` loads with them off.
     """
 
     def __init__(
@@ -59,7 +63,7 @@ class WorldModelModule(L.LightningModule):
             raise ValueError(f"max_event_pos_weight must be >= 1, got {max_event_pos_weight}")
         self.save_hyperparameters(
             {
-                "model": vars(cfg),
+                "model": dict(vars(cfg)),
                 "lr": lr,
                 "lr_min": lr_min,
                 "max_steps": max_steps,
@@ -87,8 +91,12 @@ class WorldModelModule(L.LightningModule):
         saved = checkpoint.get("hyper_parameters", {}).get("model", {})
         legacy = {k: v for k, v in LEGACY_MODEL_SWITCHES.items() if k not in saved}
         if legacy:
-            self.model.cfg = dataclasses.replace(self.model.cfg, **legacy)
-            self.hparams.model.update(legacy)
+            old = self.model.cfg
+            cfg = dataclasses.replace(old, **legacy)
+            for module in self.model.modules():
+                if getattr(module, "cfg", None) is old:
+                    module.cfg = cfg
+            self.hparams["model"] = dict(vars(cfg))
 
     def event_pos_weight(self) -> torch.Tensor | None:
         """L_event's weight of each event type's positive steps (``None``: plain BCE)."""

@@ -11,6 +11,8 @@ token set and predict it perfectly. Two things stop that here. The targets of ``
 from an EMA copy of the encoder under stop-gradient (BYOL-style), so the online encoder cannot
 move its own targets; and every decoder (segmentation, events, ego state) is trained on the
 *predicted* states, so those must carry the scene, which only an informative encoder allows.
+Under ``decode_observed`` the decoders are also trained on the encoded observed current state,
+so the encoder learns from the frames themselves what they need.
 """
 
 from __future__ import annotations
@@ -253,10 +255,10 @@ def dice_loss(logits: torch.Tensor, target: torch.Tensor, eps: float = 1.0) -> t
     return (1 - dice).mean()
 
 
-def class_balanced_weights(labels: torch.Tensor, num_classes: int) -> torch.Tensor:
-    """Per-class weights ``(num_classes,)`` of a cross-entropy over ``labels``: the inverse square
-    root of each class's share of the labelled cells (0 for a class with none)."""
-    counts = torch.bincount(labels.flatten(), minlength=num_classes).float()
+def class_balanced_weights(counts: torch.Tensor) -> torch.Tensor:
+    """Per-class weights of a cross-entropy from each class's count of labelled cells
+    ``(classes,)``: the inverse square root of its share of the cells (0 for a class with none)."""
+    counts = counts.float()
     return torch.where(counts > 0, (counts.sum() / counts.clamp(min=1)).sqrt(), 0.0)
 
 
@@ -268,7 +270,7 @@ def segmentation_loss(
     ``class_balanced_weights`` of the batch's labels."""
     labels = seg.long()
     one_hot = F.one_hot(labels, logits.shape[1]).permute(0, 3, 1, 2).float()
-    weight = class_balanced_weights(labels, logits.shape[1]) if class_balance else None
+    weight = class_balanced_weights(one_hot.sum(dim=(0, 2, 3))) if class_balance else None
     return {
         "seg_ce": F.cross_entropy(logits, labels, weight=weight),
         "seg_focal": focal_loss(logits, one_hot),
@@ -305,8 +307,9 @@ def world_model_losses(
     ``(B, h+H-1, 3)`` (executed after each step) and optionally ``mask`` ``(B, h+H)``, the steps
     that belong to the window's episode (future steps past its end are left out of every loss).
     The rollout uses the executed actions. ``event_pos_weight`` ``(events,)`` weighs the positive
-    steps of L_event's BCE (``None``: the paper's plain BCE). Returns the loss terms (``total``
-    is Eq. 7's sum) and the decoded predicted states.
+    steps of L_event's BCE (``None``: the paper's plain BCE). Under ``decode_observed`` the ego,
+    event and segmentation losses also cover the observed current step ``h - 1``. Returns the
+    loss terms (``total`` is Eq. 7's sum) and the decoded predicted states (only those).
     """
     h = model.cfg.history
     horizon = batch["bev"].shape[1] - h
