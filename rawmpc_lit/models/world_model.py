@@ -55,11 +55,8 @@ class Decoded:
 
     def steps(self, index: slice) -> Decoded:
         """The outputs of the steps ``index`` of a ``(B, T, ...)`` batch of decoded sequences."""
-        return Decoded(
-            *(None if x is None else x[:, index] for x in (self.event_logits, self.ego)),
-            *(None if x is None else x[:, index] for x in (self.z_c, self.seg_logits)),
-            None if self.fusion_input is None else self.fusion_input[:, index],
-        )
+        fields = (self.event_logits, self.ego, self.z_c, self.seg_logits, self.fusion_input)
+        return Decoded(*(None if x is None else x[:, index] for x in fields))
 
 
 @dataclass
