@@ -106,7 +106,9 @@ def fake_metric_runs(
 
 
 def test_a_figure_of_many_metrics_wraps_its_panels_onto_rows(tmp_path) -> None:
-    cfg = sweep_cfg("ablation=quality")  # 8 metrics: two rows of four panels
+    eight = "Collision,RC,DS,any_collision/recall,any_collision/precision,any_collision/auroc,"
+    eight += "any_collision/auroc_k1,any_collision/auroc_k3"
+    cfg = sweep_cfg("ablation=quality", f"ablation.metrics=[{eight}]")  # two rows of four panels
     runs = fake_metric_runs({"rawmpc": [[0, 1], [1, 1], [0, 0]]}, "collision")
     path = report.plot(report.build_table(cfg.ablation, runs), cfg.ablation, tmp_path / "q.png")
     height, width, _ = plt.imread(path).shape
