@@ -19,6 +19,7 @@ from hydra import compose, initialize_config_dir
 from scipy import stats
 
 from rawmpc_lit import report
+from rawmpc_lit.eval.runner import config_hash
 from rawmpc_lit.eval.store import ResultStore, RouteKey
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
 from rawmpc_lit.sweep import row_overrides
@@ -59,6 +60,18 @@ def test_the_command_line_changes_an_ablations_own_overrides_but_not_its_rows() 
     assert sweep_cfg(*row_overrides(cfg, "full", command)).eval.events.episodes == 30
     with pytest.raises(ValueError, match="no row 'nope'"):
         row_overrides(cfg, "nope", command)
+
+
+def test_results_are_filed_by_what_a_row_runs_not_by_how_its_table_reads() -> None:
+    def row_hash(row: str, *command: str) -> str:
+        overrides = ["ablation=quality", *command]
+        return config_hash(sweep_cfg(*row_overrides(sweep_cfg(*overrides), row, overrides)))
+
+    plain = row_hash("rawmpc")
+    assert row_hash("rawmpc", "ablation.metrics=[Collision]", "report.out_dir=/tmp/x") == plain
+    assert row_hash("rawmpc", "threads=2") == plain
+    assert row_hash("proposer_alone") != plain  # planner.action_selection=false
+    assert row_hash("rawmpc", "planner.horizon=5") != plain
 
 
 @pytest.mark.parametrize("name", ABLATIONS)

@@ -47,8 +47,13 @@ UNHASHED_KEYS = (
     "eval.trajectories",
     "eval.out_dir",
     "results",
+    "threads",
+    "ablation",
+    "report",
 )
-"""Settings that say how much to evaluate, how fast or where to, never what a task's result is."""
+"""Settings that say how much to evaluate, how fast or where to, never what a task's result is.
+A sweep's ``ablation`` node describes its table (rows, labels, metrics); what a row changes is
+already in the composed config, and its name in ``run_id`` and ``run_dir``."""
 REFERENCE_RUN = "pdms_reference"
 
 
