@@ -35,13 +35,7 @@ def explain(cfg: DictConfig) -> tuple[Path, Path]:
         controller.predictor.masks = True  # decode the predicted segmentation too
     node = scenario_config(cfg, e.scenario)
     env = make_env(node["id"], {**node["config"], **agent.env_config})
-    spec = RasterSpec(
-        **{
-            k: v
-            for k, v in node["config"]["observation"].items()
-            if k in RasterSpec.__dataclass_fields__
-        }
-    )
+    spec = RasterSpec.from_config(node["config"]["observation"])
     obs, info = env.reset(seed=e.route_seed)
     agent.reset(env.unwrapped)
     bevs, trajectories, figure = [], [], None

@@ -28,6 +28,7 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
 from rawmpc_lit.agents.interaction import RiskAwareInteraction
+from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.hashing import config_hash
 from rawmpc_lit.lit.interaction_data import InteractionDataModule, OnlineCollection
 from rawmpc_lit.lit.proposer_data import ProposerDataModule
@@ -80,10 +81,14 @@ def make_logger(cfg: DictConfig, run_dir: Path, name: str):
 
 
 def world_model_module(cfg: DictConfig) -> WorldModelModule:
-    """A fresh ``WorldModelModule`` of ``cfg.model`` with ``cfg.train``'s optimisation and event
-    loss."""
+    """A fresh ``WorldModelModule`` of ``cfg.model``, reading ``cfg.env``'s BEV channels, with
+    ``cfg.train``'s optimisation and event loss."""
     t = cfg.train
-    model_cfg = WorldModelConfig(**OmegaConf.to_container(cfg.model, resolve=True))
+    observation = OmegaConf.to_container(cfg.env.config, resolve=True).get("observation", {})
+    spec = RasterSpec.from_config(observation)
+    model_cfg = WorldModelConfig(
+        **OmegaConf.to_container(cfg.model, resolve=True), bev_channels=len(spec.channels)
+    )
     return WorldModelModule(
         vars(model_cfg),
         lr=t.lr,

@@ -12,7 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from rawmpc_lit.env.raster import SEG_CLASSES
+from rawmpc_lit.env.raster import BEV_CHANNELS, SEG_CLASSES
 
 SEG_COLOURS = np.array(
     [
@@ -36,7 +36,7 @@ def seg_to_rgb(seg: np.ndarray) -> np.ndarray:
 
 def bev_to_rgb(bev: np.ndarray) -> np.ndarray:
     """``(C, H, W)`` BEV (first five channels: road, marking, vehicles, ego, obstacles) to RGB."""
-    layers = np.clip(bev[:5], 0, 1)
+    layers = np.clip(bev[: len(BEV_CHANNELS)], 0, 1)  # the velocity channels are not drawn
     base = SEG_COLOURS[0] * (1 - layers[0, ..., None]) + SEG_COLOURS[1] * layers[0, ..., None]
     for channel, colour in ((1, 2), (2, 3), (4, 5), (3, 4)):
         alpha = layers[channel, ..., None]

@@ -14,10 +14,13 @@ import torch
 from highway_env.vehicle.behavior import IDMVehicle
 
 from rawmpc_lit.env import make_env
+from rawmpc_lit.env.raster import DEFAULT_SENSOR
 from rawmpc_lit.lit.windows import drive_episode, episode_windows
 from rawmpc_lit.models.config import scale_preset as preset  # noqa: F401  (the tests use it)
 
 SCALES = ("smoke", "laptop", "paper")
+BEV_SHAPE = DEFAULT_SENSOR.shape
+"""``(C, H, W)`` of a scenario's BEV frame by default (its velocity channels included)."""
 
 
 def crash_env(gap: float = 25.0, lead_speed: float = 10.0):

@@ -11,6 +11,7 @@ import lightning as L
 import numpy as np
 import pytest
 import torch
+from helpers import BEV_SHAPE
 from hydra import compose, initialize_config_dir
 from hydra.utils import get_method
 
@@ -89,7 +90,7 @@ def test_ppo_trains_at_smoke_scale_on_the_budget_and_drives(tmp_path) -> None:
 
 def test_bc_regresses_the_expert_actions() -> None:
     data = collect_expert_frames("rawmpc/highway-v0", {"vehicles_count": 6}, 48, 1, seed=0)
-    assert data["bev"].shape == (48, 5, 64, 64) and data["expert"].shape == (48, 3)
+    assert data["bev"].shape == (48, *BEV_SHAPE) and data["expert"].shape == (48, 3)
     bev, ego = torch.from_numpy(data["bev"]).float(), torch.from_numpy(data["ego"])
     labels = torch.from_numpy(data["expert"])
 
@@ -140,7 +141,7 @@ def test_policy_observation_drops_seg_and_keeps_shapes() -> None:
     step_obs = wrapped.step(np.zeros(3, dtype=np.float32))[0]
     for o in (obs, step_obs):
         assert set(o) == {"bev", "ego"}
-        assert o["bev"].shape == (5, 64, 64) and o["bev"].dtype == np.float32
+        assert o["bev"].shape == BEV_SHAPE and o["bev"].dtype == np.float32
         assert o["ego"].shape == (7,) and o["ego"].dtype == np.float32
         assert wrapped.observation_space.contains(o)
     wrapped.close()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import BEV_SHAPE
 
 from rawmpc_lit.env import EVENT_TYPES
 from rawmpc_lit.env.collector import ParallelCollector, constant_policy, expert_policy
@@ -16,7 +17,7 @@ def test_collects_batched_steps_across_workers_and_resets_episodes() -> None:
     ) as c:
         assert c.num_envs == 4
         rollout = c.collect(expert_policy, 6)
-    assert rollout.obs["bev"].shape == (6, 4, 5, 64, 64)
+    assert rollout.obs["bev"].shape == (6, 4, *BEV_SHAPE)
     assert rollout.obs["ego"].shape == (6, 4, 7)
     assert rollout.actions.shape == (6, 4, 3) and rollout.events.shape == (6, 4, len(EVENT_TYPES))
     # 2 s at 2 Hz: every env truncates at its 4th step, then starts a new episode.

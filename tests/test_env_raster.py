@@ -183,6 +183,13 @@ def test_velocity_channels() -> None:
     assert not frame.bev[5][~covered].any() and not frame.bev[6].any()
 
 
+def test_spec_from_an_env_config_keeps_the_raster_keys_and_gives_the_frame_shape() -> None:
+    observation = {"type": "ignored", "rows": 48, "velocity_channels": True}
+    spec = RasterSpec.from_config(observation)
+    assert spec == RasterSpec(rows=48, velocity_channels=True)
+    assert spec.shape == (7, 48, 64) and RasterSpec().shape == (5, 64, 64)
+
+
 @pytest.mark.parametrize("bad", [{"rows": 0}, {"resolution": -1.0}, {"ahead": 100.0}])
 def test_bad_raster_spec_is_rejected(bad) -> None:
     with pytest.raises(ValueError):

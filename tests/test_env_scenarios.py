@@ -7,6 +7,7 @@ import warnings
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from helpers import BEV_SHAPE
 
 from rawmpc_lit.env import EGO_FEATURES, EVENT_TYPES, SCENARIOS, SEG_CLASSES, make_env
 
@@ -30,7 +31,7 @@ def rollout(env_id: str, seed: int, steps: int, config=None) -> list[dict]:
 def test_resets_and_steps(env_id: str) -> None:
     env = make_env(env_id)
     obs, info = env.reset(seed=3)
-    assert obs["bev"].shape == (5, 64, 64) and obs["bev"].dtype == np.float32
+    assert obs["bev"].shape == BEV_SHAPE and obs["bev"].dtype == np.float32
     assert obs["seg"].shape == (64, 64) and obs["seg"].max() < len(SEG_CLASSES)
     assert obs["ego"].shape == (len(EGO_FEATURES),)
     assert (obs["seg"] == SEG_CLASSES.index("ego")).any()

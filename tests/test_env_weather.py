@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rawmpc_lit.env import WEATHER_PRESETS, Weather, make_env
-from rawmpc_lit.env.raster import VEHICLE
+from rawmpc_lit.env.raster import BEV_CHANNELS, VEHICLE
 from rawmpc_lit.env.weather import resolve_weather
 
 
@@ -21,7 +21,8 @@ def test_rain_degrades_the_raster_not_the_labels() -> None:
     _, rainy = reset("rainy")
     np.testing.assert_array_equal(sunny["seg"], rainy["seg"])  # same scene, same ground truth
     assert not np.array_equal(sunny["bev"], rainy["bev"])
-    assert rainy["bev"].min() >= 0.0 and rainy["bev"].max() <= 1.0
+    occupancy = rainy["bev"][: len(BEV_CHANNELS)]  # the velocity channels after them are signed
+    assert occupancy.min() >= 0.0 and np.abs(rainy["bev"]).max() <= 1.0
     noise = np.abs(rainy["bev"] - sunny["bev"])
     assert 0.02 < float(noise.mean()) < 0.2
 

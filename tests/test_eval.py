@@ -19,8 +19,11 @@ from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.eval import pdms, table
 from rawmpc_lit.eval.figures import to_pixels
 from rawmpc_lit.eval.routes import RouteTrajectory, drive_route, infractions, onsets, route_metrics
+from rawmpc_lit.eval.runner import scenario_config
 from rawmpc_lit.eval.store import ResultStore, RouteKey
 from rawmpc_lit.evaluate import evaluate
+from rawmpc_lit.lit.replay import ReplayBuffer
+from rawmpc_lit.lit.world_model_module import WorldModelModule
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
 
 
@@ -229,6 +232,26 @@ def test_planning_agents_are_evaluated_and_explained(tmp_path, agent) -> None:
         )
     figure, gif = explain(cfg)
     assert figure.stat().st_size > 10_000 and gif.exists()
+
+
+def test_every_scenario_is_seen_through_the_configured_sensor(tmp_path) -> None:
+    for velocity, channels in (("true", 7), ("false", 5)):
+        cfg = eval_cfg(tmp_path, f"env.config.observation.velocity_channels={velocity}")
+        for scenario in ("highway", "construction_zone"):
+            observation = scenario_config(cfg, scenario)["config"]["observation"]
+            assert RasterSpec.from_config(observation).shape == (channels, 64, 64)
+
+
+@pytest.mark.slow
+def test_a_run_without_velocity_channels_trains_and_is_evaluated_without_them(tmp_path) -> None:
+    summary = evaluate(
+        eval_cfg(tmp_path, "agent=rawmpc", "env.config.observation.velocity_channels=false")
+    )
+    assert summary.iloc[0]["DS/n"] == 1 and "events/episodes" in summary.columns
+    run_dir = tmp_path / "run"
+    model = WorldModelModule.load_from_checkpoint(run_dir / "world_model.ckpt").model
+    assert model.cfg.bev_channels == 5
+    assert ReplayBuffer.load(run_dir / "buffer.npz").bev.shape[1:] == (5, 64, 64)
 
 
 @pytest.mark.slow

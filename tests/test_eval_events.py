@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from helpers import preset
+from helpers import BEV_SHAPE, preset
 
 from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.eval.events import confusion, predicted_events, scores
@@ -18,7 +18,7 @@ def collision_episode(steps: int) -> dict[str, np.ndarray]:
     events = np.zeros((steps, len(EVENT_TYPES)), dtype=np.float32)
     events[-1, EVENT_TYPES.index("collision_vehicle")] = 1.0
     return {
-        "bev": rng.random((steps, 5, 64, 64), dtype=np.float32),
+        "bev": rng.random((steps, *BEV_SHAPE), dtype=np.float32),
         "seg": np.zeros((steps, 64, 64), dtype=np.uint8),
         "ego": np.zeros((steps, 7), dtype=np.float32),
         "events": events,

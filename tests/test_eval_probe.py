@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from helpers import preset
+from helpers import BEV_SHAPE, preset
 
 from rawmpc_lit.eval.probe import class_iou, encode, encoder_probe, raw_probe, rollout_errors
 from rawmpc_lit.models import WorldModel
@@ -14,7 +14,7 @@ from rawmpc_lit.models import WorldModel
 def frames(
     n: int, marked: np.ndarray, rng: np.random.Generator
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    bev = rng.random((n, 5, 64, 64), dtype=np.float32) * 0.2
+    bev = rng.random((n, *BEV_SHAPE), dtype=np.float32) * 0.2
     bev[marked, 2, 28:36, 28:36] = 1.0  # a vehicle right on the ego
     return torch.from_numpy(bev), torch.zeros(n, 7)
 
@@ -63,7 +63,7 @@ def test_class_iou_known_answers() -> None:
 def static_episode(steps: int, seed: int) -> dict[str, np.ndarray]:
     """``steps`` actions between ``steps + 1`` copies of one random frame."""
     rng = np.random.default_rng(seed)
-    frame = rng.random((5, 64, 64), dtype=np.float32)
+    frame = rng.random(BEV_SHAPE, dtype=np.float32)
     return {
         "bev": np.repeat(frame[None], steps + 1, axis=0),
         "seg": np.zeros((steps + 1, 64, 64), np.uint8),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import BEV_SHAPE
 
 from rawmpc_lit.env.action import ACTION_HIGH, ACTION_LOW
 from rawmpc_lit.planning.candidates import CandidateSampler
@@ -141,7 +142,7 @@ def test_the_collecting_agent_advances_the_schedule_as_it_collects() -> None:
         WorldModel(preset("smoke")), DEFAULT_EVENT_WEIGHTS, horizon=2, num_samples=4
     )
     agent.progress, agent.progress_per_frame = 0.5, 0.01
-    obs = {"bev": np.zeros((3, 5, 64, 64), np.float32), "ego": np.zeros((3, 7), np.float32)}
+    obs = {"bev": np.zeros((3, *BEV_SHAPE), np.float32), "ego": np.zeros((3, 7), np.float32)}
     for step in range(4):
         actions = agent(obs, {"time": np.full(3, 0.5 * step)})
         assert actions.shape == (3, 3)

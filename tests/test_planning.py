@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from helpers import crash_env, preset
+from helpers import BEV_SHAPE, crash_env, preset
 
 from rawmpc_lit.env import EVENT_TYPES
 from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
@@ -138,7 +138,7 @@ def test_oracle_controller_avoids_the_crash() -> None:
 def test_learned_predictor_plans_from_a_history() -> None:
     torch.manual_seed(0)
     cfg = preset("smoke")
-    history = History(torch.rand(1, 5, 5, 64, 64), torch.randn(1, 5, 7), torch.rand(1, 4, 3))
+    history = History(torch.rand(1, 5, *BEV_SHAPE), torch.randn(1, 5, 7), torch.rand(1, 4, 3))
     controller = PredictiveController(LearnedPredictor(WorldModel(cfg)), WEIGHTS)
     plan = controller.plan(history, torch.rand(1, 10, 10, 3))
     assert plan.prediction.events.shape == (1, 10, 10, len(EVENT_TYPES))
@@ -170,7 +170,7 @@ def test_planner_config_sets_the_switches_and_checks_candidate_shapes() -> None:
 
 def test_learned_predictor_can_decode_the_predicted_segmentation() -> None:
     cfg = preset("smoke")
-    history = History(torch.rand(1, 5, 5, 64, 64), torch.randn(1, 5, 7), torch.rand(1, 4, 3))
+    history = History(torch.rand(1, 5, *BEV_SHAPE), torch.randn(1, 5, 7), torch.rand(1, 4, 3))
     prediction = LearnedPredictor(WorldModel(cfg), masks=True).predict_candidates(
         history, torch.rand(1, 2, 3, 3)
     )

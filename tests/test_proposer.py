@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from helpers import preset
+from helpers import BEV_SHAPE, preset
 
 from rawmpc_lit.models.proposer import (
     ActionProposer,
@@ -71,7 +71,7 @@ def test_info_nce_value_and_that_it_falls_on_separable_positives() -> None:
 def test_proposer_shapes_and_action_box() -> None:
     torch.manual_seed(0)
     proposer = ActionProposer(preset("smoke"), horizon=6)
-    bev, ego = torch.rand(2, 5, 64, 64), torch.randn(2, 7)
+    bev, ego = torch.rand(2, *BEV_SHAPE), torch.randn(2, 7)
     plans = proposer.propose(bev, ego, n=10)
     assert plans.shape == (2, 10, 6, 3)
     assert (plans[..., 0].abs() <= 1).all() and (
@@ -83,7 +83,7 @@ def test_proposer_shapes_and_action_box() -> None:
 def test_proposer_losses_train_every_part(with_negatives: bool) -> None:
     torch.manual_seed(0)
     proposer = ActionProposer(preset("smoke"), horizon=4)
-    bev, ego = torch.rand(3, 5, 64, 64), torch.randn(3, 7)
+    bev, ego = torch.rand(3, *BEV_SHAPE), torch.randn(3, 7)
     positive = torch.rand(3, 4, 3)
     negatives = torch.rand(3, 5, 4, 3) if with_negatives else None
     losses = proposer_losses(
@@ -100,7 +100,7 @@ def test_proposer_losses_train_every_part(with_negatives: bool) -> None:
 def test_proposer_learns_to_propose_the_positive() -> None:
     torch.manual_seed(0)
     proposer = ActionProposer(preset("smoke"), horizon=4)
-    bev, ego = torch.rand(4, 5, 64, 64), torch.randn(4, 7)
+    bev, ego = torch.rand(4, *BEV_SHAPE), torch.randn(4, 7)
     positive = torch.tensor([[0.2, 0.6, 0.0]]).repeat(4, 4, 1)
     negatives = torch.tensor([[0.0, 0.0, 1.0]]).repeat(4, 5, 4, 1) + 0.05 * torch.randn(4, 5, 4, 3)
     optimizer = torch.optim.Adam(proposer.parameters(), lr=3e-3)

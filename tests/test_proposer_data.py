@@ -7,7 +7,7 @@ import lightning as L
 import numpy as np
 import pytest
 import torch
-from helpers import preset
+from helpers import BEV_SHAPE, preset
 
 from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
 from rawmpc_lit.lit import proposer_data
@@ -42,7 +42,7 @@ def buffer(episodes: int = 3, length: int = 12) -> ReplayBuffer:
         out.add(
             e,
             {
-                "bev": rng.random((length, 5, 64, 64)).astype(np.float32),
+                "bev": rng.random((length, *BEV_SHAPE)).astype(np.float32),
                 "seg": np.zeros((length, 64, 64), dtype=np.uint8),
                 "ego": rng.normal(size=(length, 7)).astype(np.float32),
                 "events": np.zeros((length, 4), dtype=np.float32),
@@ -56,7 +56,7 @@ def buffer(episodes: int = 3, length: int = 12) -> ReplayBuffer:
 def test_pseudo_labels_are_the_cheapest_and_the_costliest_candidates() -> None:
     model, h = world_model(), 5
     torch.manual_seed(1)
-    history = History(torch.rand(2, h, 5, 64, 64), torch.randn(2, h, 7), torch.rand(2, h - 1, 3))
+    history = History(torch.rand(2, h, *BEV_SHAPE), torch.randn(2, h, 7), torch.rand(2, h - 1, 3))
     candidates = torch.rand(2, 12, 3, 3)
     positive, negatives = pseudo_labels(model, WEIGHTS, history, candidates, negatives=4)
     predictor = LearnedPredictor(model)
@@ -75,7 +75,7 @@ def test_pseudo_labels_are_the_cheapest_and_the_costliest_candidates() -> None:
 def test_labelled_states_shapes_and_expert_positives_are_the_executed_actions() -> None:
     model, data = world_model(), buffer()
     labels = label_states(model, WEIGHTS, data, 20, 3, num_samples=6, negatives=2, progress=False)
-    assert labels["bev"].shape == (20, 5, 64, 64) and labels["ego"].shape == (20, 7)
+    assert labels["bev"].shape == (20, *BEV_SHAPE) and labels["ego"].shape == (20, 7)
     assert labels["positive"].shape == (20, 3, 3) and labels["negatives"].shape == (20, 2, 3, 3)
     assert labels["positive"][..., 0].abs().max() <= 1 and labels["positive"][..., 1:].min() >= 0
 
@@ -154,7 +154,7 @@ def test_the_distilled_proposer_proposes_per_state_what_its_labels_say() -> None
     positive = torch.where(full[:, None], throttle, brake)[:, None].repeat(1, horizon, 1)
     negatives = torch.where(full[:, None], brake, throttle)[:, None, None].repeat(1, 3, horizon, 1)
     labels = {
-        "bev": full[:, None, None, None].expand(n, 5, 64, 64).half(),
+        "bev": full[:, None, None, None].expand(n, *BEV_SHAPE).half(),
         "ego": torch.zeros(n, 7),
         "positive": positive,
         "negatives": negatives,

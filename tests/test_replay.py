@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import BEV_SHAPE
 
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.lit.windows import as_frames
@@ -15,7 +16,7 @@ def frames(episode_id: int, first_step: int, count: int) -> dict[str, np.ndarray
     ego[:, 0] = episode_id
     ego[:, 1] = first_step + np.arange(count)
     return {
-        "bev": np.full((count, 5, 64, 64), 0.5, dtype=np.float32),
+        "bev": np.full((count, *BEV_SHAPE), 0.5, dtype=np.float32),
         "seg": np.zeros((count, 64, 64), dtype=np.uint8),
         "ego": ego,
         "events": np.ones((count, 4), dtype=np.float32),

@@ -8,4 +8,4 @@ config:
   route_length: 500.0
   vehicles_count: 12
   brake_deceleration: 8.0
-  observation: {rows: 64, cols: 64, resolution: 1.0, ahead: 40.0, velocity_channels: false}
+  observation: {rows: 64, cols: 64, resolution: 1.0, ahead: 40.0, velocity_channels: true}

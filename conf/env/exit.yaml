@@ -7,4 +7,4 @@ config:
   time_limit: 35.0
   lanes_count: 4
   vehicles_count: 20
-  observation: {rows: 64, cols: 64, resolution: 1.0, ahead: 40.0, velocity_channels: false}
+  observation: {rows: 64, cols: 64, resolution: 1.0, ahead: 40.0, velocity_channels: true}

@@ -10,4 +10,4 @@ config:
   vehicles_count: 20
   vehicles_density: 1.3
   aggressive_share: 0.3
-  observation: {rows: 64, cols: 64, resolution: 1.0, ahead: 40.0, velocity_channels: false}
+  observation: {rows: 64, cols: 64, resolution: 1.0, ahead: 40.0, velocity_channels: true}

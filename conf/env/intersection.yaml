@@ -6,4 +6,4 @@ config:
   weather: ${..weather}
   time_limit: 25.0
   destination: o1
-  observation: {rows: 64, cols: 64, resolution: 1.0, ahead: 40.0, velocity_channels: false}
+  observation: {rows: 64, cols: 64, resolution: 1.0, ahead: 40.0, velocity_channels: true}

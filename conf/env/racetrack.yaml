@@ -7,4 +7,4 @@ config:
   time_limit: 90.0
   other_vehicles: 4
   lap_share: 0.9
-  observation: {rows: 64, cols: 64, resolution: 1.0, ahead: 40.0, velocity_channels: false}
+  observation: {rows: 64, cols: 64, resolution: 1.0, ahead: 40.0, velocity_channels: true}

@@ -5,4 +5,4 @@ weather: sunny
 config:
   weather: ${..weather}
   time_limit: 25.0
-  observation: {rows: 64, cols: 64, resolution: 1.0, ahead: 40.0, velocity_channels: false}
+  observation: {rows: 64, cols: 64, resolution: 1.0, ahead: 40.0, velocity_channels: true}

@@ -36,7 +36,7 @@ from torch.utils.data import DataLoader, RandomSampler, TensorDataset
 
 from rawmpc_lit.env.action import ACTION_HIGH, ACTION_LOW
 from rawmpc_lit.env.collector import ParallelCollector, Policy
-from rawmpc_lit.env.raster import BEV_CHANNELS
+from rawmpc_lit.env.raster import DEFAULT_SENSOR
 from rawmpc_lit.models.encoders import EGO_FEATURES, ego_features
 from rawmpc_lit.stages import stage
 from rawmpc_lit.train import make_logger
@@ -50,7 +50,9 @@ class DrivingEncoder(nn.Module):
     """``(bev (B, C, 64, 64), ego (B, 7))`` -> ``(B, features)``: strided convs over the BEV,
     an MLP over the normalised ego features, concatenated and mixed."""
 
-    def __init__(self, bev_channels: int = len(BEV_CHANNELS), features: int = 128) -> None:
+    def __init__(
+        self, bev_channels: int = len(DEFAULT_SENSOR.channels), features: int = 128
+    ) -> None:
         super().__init__()
         self.features = features
         self.bev = nn.Sequential(
@@ -77,7 +79,9 @@ class DrivingEncoder(nn.Module):
 class BCPolicy(nn.Module):
     """``(bev, ego)`` -> ``(B, 3)`` (steer, throttle, brake) inside the action box."""
 
-    def __init__(self, bev_channels: int = len(BEV_CHANNELS), features: int = 128) -> None:
+    def __init__(
+        self, bev_channels: int = len(DEFAULT_SENSOR.channels), features: int = 128
+    ) -> None:
         super().__init__()
         self.encoder = DrivingEncoder(bev_channels, features)
         self.head = nn.Linear(features, 3)
@@ -95,7 +99,7 @@ class BCModule(L.LightningModule):
 
     def __init__(
         self,
-        bev_channels: int = len(BEV_CHANNELS),
+        bev_channels: int = len(DEFAULT_SENSOR.channels),
         features: int = 128,
         lr: float = 1e-3,
         weight_decay: float = 0.0,

@@ -6,7 +6,7 @@ brake) box, and the reward is the scenario's own (metres of route progress minus
 events of the step, Eq. 6's per-step cost negated). The policy is a ``MultiInputPolicy`` whose
 features extractor is the BC baseline's ``DrivingEncoder`` (strided convs over the BEV, an MLP
 over the world model's normalised ego features): SB3's default ``CombinedExtractor`` would not
-treat a float (5, 64, 64) box as an image and would flatten it into its MLP. ``normalize_images``
+treat a float (C, 64, 64) box as an image and would flatten it into its MLP. ``normalize_images``
 is off (the BEV is already in [0, 1]).
 
 The sample budget is RaWMPC's: at most ``cfg.train.budget`` environment frames, spent in whole

@@ -22,6 +22,7 @@ step (``frames``: x, y, heading, speed, and the mean speed of the vehicles withi
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -30,7 +31,7 @@ from highway_env.envs.common.abstract import AbstractEnv
 from rawmpc_lit.env.action import DrivingAction, validate_action
 from rawmpc_lit.env.events import EVENT_TYPES, EventMonitor, StepEvents
 from rawmpc_lit.env.observation import DrivingObservation, to_frame
-from rawmpc_lit.env.raster import network_lanes, tiles_for
+from rawmpc_lit.env.raster import DEFAULT_SENSOR, network_lanes, tiles_for
 from rawmpc_lit.env.route import Route, RouteTracker
 from rawmpc_lit.env.vehicles import ExpertDriver, apply_friction
 from rawmpc_lit.env.weather import resolve_weather
@@ -62,14 +63,7 @@ class DrivingScenario(AbstractEnv):
     @classmethod
     def default_config(cls) -> dict:
         config = super().default_config()
-        config["observation"] = {
-            "rows": 64,
-            "cols": 64,
-            "resolution": 1.0,
-            "ahead": 40.0,
-            "velocity_channels": False,
-            "tile_resolution": 0.25,
-        }
+        config["observation"] = asdict(DEFAULT_SENSOR)
         config["action"] = {
             "max_acceleration": 3.0,
             "max_braking": 8.0,

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,9 +57,20 @@ class RasterSpec:
                 f"ahead={self.ahead} must lie in (0, rows*resolution={self.rows * self.resolution}]"
             )
 
+    @classmethod
+    def from_config(cls, observation: Mapping[str, object]) -> RasterSpec:
+        """The spec of an env config's ``observation`` mapping (keys that are not the raster's,
+        such as an observation ``type``, are left out; missing ones take the defaults)."""
+        return cls(**{k: v for k, v in observation.items() if k in cls.__dataclass_fields__})
+
     @property
     def channels(self) -> tuple[str, ...]:
         return BEV_CHANNELS + (VELOCITY_CHANNELS if self.velocity_channels else ())
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """``(channels, rows, cols)`` of a BEV frame."""
+        return len(self.channels), self.rows, self.cols
 
     @property
     def view_radius(self) -> float:
@@ -72,6 +83,11 @@ class RasterSpec:
         x = self.ahead - (np.arange(self.rows) + 0.5) * self.resolution
         y = -self.cols * self.resolution / 2 + (np.arange(self.cols) + 0.5) * self.resolution
         return np.stack(np.meshgrid(x, y, indexing="ij"), axis=-1)
+
+
+DEFAULT_SENSOR = RasterSpec(velocity_channels=True)
+"""The scenarios' raster where their config does not say otherwise: the five BEV channels and the
+two of relative velocity (a single frame then shows which way each vehicle moves)."""
 
 
 def network_fingerprint(network: RoadNetwork) -> str:

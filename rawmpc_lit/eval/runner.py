@@ -72,7 +72,9 @@ def config_hash(cfg: DictConfig | Mapping, drop: tuple[str, ...] = UNHASHED_KEYS
 
 
 def scenario_config(cfg: DictConfig, scenario: str) -> dict[str, Any]:
-    """The ``conf/env/<scenario>.yaml`` node, in ``eval.weather`` if that is set."""
+    """The ``conf/env/<scenario>.yaml`` node, in ``eval.weather`` if that is set, seen through
+    ``cfg.env``'s sensor (``config.observation``, the BEV raster the agent was trained on): the
+    scenarios differ in roads and traffic, not in what the agent observes."""
     path = CONFIG_DIR / "env" / f"{scenario}.yaml"
     if not path.exists():
         known = sorted(p.stem for p in (CONFIG_DIR / "env").glob("*.yaml"))
@@ -80,6 +82,9 @@ def scenario_config(cfg: DictConfig, scenario: str) -> dict[str, Any]:
     node = OmegaConf.load(path)
     if cfg.eval.weather is not None:
         node.weather = cfg.eval.weather
+    sensor = OmegaConf.select(cfg, "env.config.observation")
+    if sensor is not None:
+        node.config.observation = sensor
     return OmegaConf.to_container(node, resolve=True)
 
 

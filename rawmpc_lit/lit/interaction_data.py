@@ -23,6 +23,7 @@ from torch.utils.data import DataLoader, IterableDataset
 
 from rawmpc_lit.env.collector import ParallelCollector, Policy, Rollout, expert_policy
 from rawmpc_lit.env.events import EVENT_TYPES
+from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.lit.replay import ReplayBuffer
 
 
@@ -125,7 +126,9 @@ class InteractionDataModule(L.LightningDataModule):
         self.steps_per_epoch, self.batch_size = steps_per_epoch, batch_size
         self.num_workers, self.envs_per_worker = num_workers, envs_per_worker
         self.seed, self.show_progress = seed, progress
-        self.buffer = ReplayBuffer(capacity)
+        self.buffer = ReplayBuffer(
+            capacity, RasterSpec.from_config(self.env_config.get("observation", {})).shape
+        )
         self.collected = {"warmup": 0, "online": 0}
         self._collector: ParallelCollector | None = None
         self._episode_ids: np.ndarray | None = None

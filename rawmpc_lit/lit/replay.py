@@ -25,6 +25,7 @@ import numpy as np
 import torch
 
 from rawmpc_lit.env.events import EVENT_TYPES
+from rawmpc_lit.env.raster import DEFAULT_SENSOR
 from rawmpc_lit.lit.windows import clamped_offsets
 
 
@@ -32,7 +33,7 @@ class ReplayBuffer:
     def __init__(
         self,
         capacity: int,
-        bev_shape: tuple[int, int, int] = (5, 64, 64),
+        bev_shape: tuple[int, int, int] = DEFAULT_SENSOR.shape,
         ego_size: int = 7,
     ) -> None:
         if capacity < 2:

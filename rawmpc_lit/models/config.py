@@ -8,14 +8,14 @@ from typing import Any
 from omegaconf import OmegaConf
 
 from rawmpc_lit.env.events import EVENT_TYPES
-from rawmpc_lit.env.raster import BEV_CHANNELS, SEG_CLASSES
+from rawmpc_lit.env.raster import DEFAULT_SENSOR, SEG_CLASSES
 from rawmpc_lit.paths import CONFIG_DIR
 
 
 @dataclass(frozen=True)
 class WorldModelConfig:
     raster_size: int = 64
-    bev_channels: int = len(BEV_CHANNELS)
+    bev_channels: int = len(DEFAULT_SENSOR.channels)
     patch_size: int = 16
     """BEV patch side in cells: ``(raster_size / patch_size)²`` visual tokens per frame."""
     d_model: int = 128
