@@ -5,7 +5,8 @@
 # candidate source and action_selection are in no stage's hash); they differ only in how the
 # N candidates are made and whether the world model picks among them. Highway (the training
 # scenario) and the construction zone (a closed lane: static obstacles never seen in training),
-# 20 routes each. Event prediction is scored once, on the rawmpc row (the world model is shared).
+# 20 routes each, over 5 training seeds (3 left every difference's interval too wide to read).
+# Event prediction is scored once, on the rawmpc row (the world model is shared).
 ablation:
   name: quality
   table: null
@@ -26,4 +27,4 @@ hydra:
   sweeper:
     params:
       ablation.row: rawmpc,random_candidates,proposer_alone
-      seed: 0,1,2
+      seed: 0,1,2,3,4
