@@ -29,14 +29,23 @@ log = logging.getLogger(__name__)
 
 
 def trained_run(cfg: DictConfig) -> Path | None:
-    """The agent's training run: ``checkpoint`` if it names another finished run, else this
-    config's own run (its stages trained first, or taken from the stage cache)."""
+    """The agent's training run: ``checkpoint`` if it names another finished run (trained on
+    this config's sensor, ``env.config.observation``), else this config's own run (its stages
+    trained first, or taken from the stage cache)."""
     if not cfg.agent.stages:
         return None
     checkpoint = Path(cfg.checkpoint)
     if checkpoint.resolve() != Path(cfg.run_dir).resolve():
         if not train.is_trained(cfg, checkpoint):
             raise FileNotFoundError(f"{checkpoint} is not a finished {cfg.agent.name} run")
+        trained_with = train.sensor(OmegaConf.load(checkpoint / "config.yaml"))
+        if trained_with != train.sensor(cfg):
+            raise ValueError(
+                f"{checkpoint} was trained on the raster {trained_with}, and this evaluation "
+                f"would show it {train.sensor(cfg)}: set env.config.observation to the run's "
+                "(e.g. env.config.observation.velocity_channels=false for a run from before "
+                "the velocity channels were on by default)"
+            )
         return checkpoint
     return train.run(cfg)
 

@@ -80,15 +80,25 @@ def make_logger(cfg: DictConfig, run_dir: Path, name: str):
     return hydra.utils.instantiate(cfg.logger, save_dir=str(run_dir), version=name)
 
 
+def sensor(cfg: DictConfig) -> RasterSpec:
+    """The BEV raster of ``cfg.env`` (its ``config.observation``)."""
+    return RasterSpec.from_config(
+        OmegaConf.to_container(cfg.env.config, resolve=True).get("observation", {})
+    )
+
+
 def world_model_module(cfg: DictConfig) -> WorldModelModule:
     """A fresh ``WorldModelModule`` of ``cfg.model``, reading ``cfg.env``'s BEV channels, with
     ``cfg.train``'s optimisation and event loss."""
     t = cfg.train
-    observation = OmegaConf.to_container(cfg.env.config, resolve=True).get("observation", {})
-    spec = RasterSpec.from_config(observation)
-    model_cfg = WorldModelConfig(
-        **OmegaConf.to_container(cfg.model, resolve=True), bev_channels=len(spec.channels)
-    )
+    model = OmegaConf.to_container(cfg.model, resolve=True)
+    channels = len(sensor(cfg).channels)
+    if model.setdefault("bev_channels", channels) != channels:
+        raise ValueError(
+            f"model.bev_channels={model['bev_channels']} disagrees with the env's raster, which "
+            f"has {channels} channels (env.config.observation)"
+        )
+    model_cfg = WorldModelConfig(**model)
     return WorldModelModule(
         vars(model_cfg),
         lr=t.lr,

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from helpers import BEV_SHAPE
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
@@ -34,7 +35,7 @@ def test_env_config_composes_and_builds(name: str, weather: str) -> None:
     assert env_cfg["config"]["weather"] == weather
     env = make_env_from_cfg(env_cfg)
     obs, _ = env.reset(seed=0)
-    assert obs["bev"].shape[0] == 7  # the suite's sensor: 5 BEV channels + 2 of relative velocity
+    assert obs["bev"].shape == BEV_SHAPE  # the suite's sensor: 5 BEV channels + 2 of velocity
     assert env.unwrapped.weather.friction == (1.0 if weather == "sunny" else pytest.approx(0.6))
     env.close()
 

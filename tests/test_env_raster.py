@@ -7,8 +7,9 @@ import pytest
 from highway_env.road.lane import CircularLane, LineType, SineLane, StraightLane
 from highway_env.road.road import RoadNetwork
 
-from rawmpc_lit.env import geometry
+from rawmpc_lit.env import geometry, make_env
 from rawmpc_lit.env.raster import (
+    DEFAULT_SENSOR,
     EGO,
     MARKING,
     OBSTACLE,
@@ -188,6 +189,15 @@ def test_spec_from_an_env_config_keeps_the_raster_keys_and_gives_the_frame_shape
     spec = RasterSpec.from_config(observation)
     assert spec == RasterSpec(rows=48, velocity_channels=True)
     assert spec.shape == (7, 48, 64) and RasterSpec().shape == (5, 64, 64)
+
+
+@pytest.mark.parametrize("observation", [None, {"rows": 48}, {"velocity_channels": False}])
+def test_spec_from_an_env_config_is_the_raster_that_env_draws(observation) -> None:
+    env = make_env("rawmpc/highway-v0", {} if observation is None else {"observation": observation})
+    drawn = env.observation_space["bev"].shape
+    assert RasterSpec.from_config(observation or {}).shape == drawn
+    assert RasterSpec.from_config({}) == DEFAULT_SENSOR and DEFAULT_SENSOR.shape == (7, 64, 64)
+    env.close()
 
 
 @pytest.mark.parametrize("bad", [{"rows": 0}, {"resolution": -1.0}, {"ahead": 100.0}])

@@ -252,6 +252,9 @@ def test_a_run_without_velocity_channels_trains_and_is_evaluated_without_them(tm
     model = WorldModelModule.load_from_checkpoint(run_dir / "world_model.ckpt").model
     assert model.cfg.bev_channels == 5
     assert ReplayBuffer.load(run_dir / "buffer.npz").bev.shape[1:] == (5, 64, 64)
+    elsewhere = eval_cfg(tmp_path / "other", "agent=rawmpc", f"checkpoint={run_dir}")
+    with pytest.raises(ValueError, match="velocity_channels=false"):  # the default has them
+        evaluate(elsewhere)
 
 
 @pytest.mark.slow

@@ -107,6 +107,14 @@ def test_event_balance_is_a_training_switch(tmp_path) -> None:
     assert balanced.event_pos_weight().tolist() == [1.0] * 4  # nothing counted yet
 
 
+def test_the_world_model_reads_as_many_channels_as_the_env_draws(tmp_path) -> None:
+    assert world_model_module(smoke_cfg(tmp_path / "run")).model.cfg.bev_channels == 7
+    plain = smoke_cfg(tmp_path / "run", "env.config.observation.velocity_channels=false")
+    assert world_model_module(plain).model.cfg.bev_channels == 5
+    with pytest.raises(ValueError, match="disagrees with the env's raster"):
+        world_model_module(smoke_cfg(tmp_path / "run", "+model.bev_channels=5"))
+
+
 def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     from rawmpc_lit.train import stage_dirs
 
@@ -124,6 +132,8 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     assert dirs("agent=rawmpc_nowarmup")["world_model_stage"] != base["world_model_stage"]
     assert dirs("seed=1")["world_model_stage"] != base["world_model_stage"]
     assert dirs("train.event_balance=true")["world_model_stage"] != base["world_model_stage"]
+    plain_raster = dirs("env.config.observation.velocity_channels=false")
+    assert plain_raster["world_model_stage"] != base["world_model_stage"]
 
 
 @pytest.mark.slow

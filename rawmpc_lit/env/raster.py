@@ -17,7 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 from highway_env.road.lane import AbstractLane
@@ -59,9 +59,11 @@ class RasterSpec:
 
     @classmethod
     def from_config(cls, observation: Mapping[str, object]) -> RasterSpec:
-        """The spec of an env config's ``observation`` mapping (keys that are not the raster's,
-        such as an observation ``type``, are left out; missing ones take the defaults)."""
-        return cls(**{k: v for k, v in observation.items() if k in cls.__dataclass_fields__})
+        """The raster an env with this ``observation`` config draws: keys that are not the
+        raster's (such as an observation ``type``) are left out, and missing ones take the
+        scenarios' defaults, ``DEFAULT_SENSOR``'s (as the env does)."""
+        names = {f.name for f in fields(cls)}
+        return replace(DEFAULT_SENSOR, **{k: v for k, v in observation.items() if k in names})
 
     @property
     def channels(self) -> tuple[str, ...]:
