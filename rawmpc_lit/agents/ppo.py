@@ -7,7 +7,7 @@ events of the step, Eq. 6's per-step cost negated). The policy is a ``MultiInput
 features extractor is the BC baseline's ``DrivingEncoder`` (strided convs over the BEV, an MLP
 over the world model's normalised ego features): SB3's default ``CombinedExtractor`` would not
 treat a float (C, 64, 64) box as an image and would flatten it into its MLP. ``normalize_images``
-is off (the BEV is already in [0, 1]).
+is off (the BEV is already scaled: [0, 1], its velocity channels [-1, 1]).
 
 The sample budget is RaWMPC's: at most ``cfg.train.budget`` environment frames, spent in whole
 rollouts of ``n_steps`` steps on each of the ``cfg.train.workers`` envs (``n_steps`` is the
