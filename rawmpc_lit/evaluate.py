@@ -39,10 +39,11 @@ def trained_run(cfg: DictConfig) -> Path | None:
         if not train.is_trained(cfg, checkpoint):
             raise FileNotFoundError(f"{checkpoint} is not a finished {cfg.agent.name} run")
         trained_with = train.sensor(OmegaConf.load(checkpoint / "config.yaml"))
-        if trained_with != train.sensor(cfg):
+        shown = train.sensor(cfg)
+        if trained_with != shown:
             raise ValueError(
                 f"{checkpoint} was trained on the raster {trained_with}, and this evaluation "
-                f"would show it {train.sensor(cfg)}: set env.config.observation to the run's "
+                f"would show it {shown}: set env.config.observation to the run's "
                 "(e.g. env.config.observation.velocity_channels=false for a run from before "
                 "the velocity channels were on by default)"
             )
