@@ -10,13 +10,15 @@ notes: >-
   weighted 10 in the cost but not reported in Table 10) and any_collision (vehicle or static,
   pooled) are extra columns without paper numbers. The paper reports only the full model; the
   no_guidance row is ours, motivated by the paper's Sec. 3.1 statement that semantic guidance
-  improves event-prediction accuracy. The balanced row is ours too: L_event's positive steps
-  weighted by each event type's negatives over positives in training (train.event_balance), meant
-  to lift the predicted probabilities of rare events above 0.5; any_collision/auroc (ours) shows
-  whether it also ranks event steps better, and any_collision/auroc_k<k> (ours) does so among the
-  steps k ahead in the rollout only: how far ahead the model still tells a collision apart. The paper's absolute claims (accuracy 0.91-0.96 for every event,
-  recall above precision: a conservative predictor) are not row comparisons and are only shown next
-  to the paper's numbers in the report.
+  improves event-prediction accuracy. The full model's L_event weighs each event type's positive
+  steps by its negatives over positives in training (train.event_balance, the suite's default: with
+  the plain BCE, the rare collisions are predicted at about 0.02 and never reach 0.5); the plain_bce
+  row is ours too, the paper's unweighted BCE. any_collision/auroc (ours) shows
+  how well a row ranks event steps above the others, whatever the scale of its probabilities, and
+  any_collision/auroc_k<k> (ours) does so among the steps k ahead in the rollout only: how far
+  ahead the model still tells a collision apart. The paper's absolute claims (accuracy 0.91-0.96
+  for every event, recall above precision: a conservative predictor) are not row comparisons and
+  are only shown next to the paper's numbers in the report.
 paper:
   full:
     collision_vehicle/accuracy: 0.91

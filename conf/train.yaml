@@ -32,7 +32,7 @@ train:
   workers: null         # collector processes (null: one per core)
   lr: 1.0e-4
   lr_min: 1.0e-5
-  event_balance: false  # true: L_event's positives weighed by negatives / positives (paper: BCE)
+  event_balance: true   # L_event's positives weighed by negatives / positives (false: the paper's plain BCE)
   max_event_pos_weight: 100.0   # the cap of that weight
 
 proposer:

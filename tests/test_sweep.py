@@ -53,10 +53,10 @@ def test_every_row_of_every_ablation_composes(name) -> None:
 
 def test_the_command_line_changes_an_ablations_own_overrides_but_not_its_rows() -> None:
     cfg = sweep_cfg("ablation=events")  # its own: eval.routes=0, eval.events.episodes=6
-    command = ["ablation=events", "ablation.row=balanced", "eval.events.episodes=30"]
-    job = sweep_cfg(*row_overrides(cfg, "balanced", [*command, "train.event_balance=false"]))
+    command = ["ablation=events", "ablation.row=plain_bce", "eval.events.episodes=30"]
+    job = sweep_cfg(*row_overrides(cfg, "plain_bce", [*command, "train.event_balance=true"]))
     assert job.eval.events.episodes == 30 and job.eval.routes == 0
-    assert job.train.event_balance is True  # the row's override defines the row
+    assert job.train.event_balance is False  # the row's override defines the row
     assert sweep_cfg(*row_overrides(cfg, "full", command)).eval.events.episodes == 30
     with pytest.raises(ValueError, match="no row 'nope'"):
         row_overrides(cfg, "nope", command)

@@ -98,13 +98,13 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path) -> None:
 
 
 def test_event_balance_is_a_training_switch(tmp_path) -> None:
-    plain = world_model_module(smoke_cfg(tmp_path / "run"))
-    assert not plain.hparams.event_balance and plain.event_pos_weight() is None  # the paper's BCE
-    balanced = world_model_module(
-        smoke_cfg(tmp_path / "run", "train.event_balance=true", "train.max_event_pos_weight=7")
-    )
-    assert balanced.hparams.event_balance and balanced.hparams.max_event_pos_weight == 7
+    balanced = world_model_module(smoke_cfg(tmp_path / "run"))  # the default
+    assert balanced.hparams.event_balance and balanced.hparams.max_event_pos_weight == 100
     assert balanced.event_pos_weight().tolist() == [1.0] * 4  # nothing counted yet
+    capped = world_model_module(smoke_cfg(tmp_path / "run", "train.max_event_pos_weight=7"))
+    assert capped.hparams.max_event_pos_weight == 7
+    plain = world_model_module(smoke_cfg(tmp_path / "run", "train.event_balance=false"))
+    assert not plain.hparams.event_balance and plain.event_pos_weight() is None  # the paper's BCE
 
 
 def test_the_world_model_reads_as_many_channels_as_the_env_draws(tmp_path) -> None:
@@ -131,7 +131,7 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     assert dirs("agent=mbrl")["world_model_stage"] == base["world_model_stage"]
     assert dirs("agent=rawmpc_nowarmup")["world_model_stage"] != base["world_model_stage"]
     assert dirs("seed=1")["world_model_stage"] != base["world_model_stage"]
-    assert dirs("train.event_balance=true")["world_model_stage"] != base["world_model_stage"]
+    assert dirs("train.event_balance=false")["world_model_stage"] != base["world_model_stage"]
     plain_raster = dirs("env.config.observation.velocity_channels=false")
     assert plain_raster["world_model_stage"] != base["world_model_stage"]
 

@@ -3,7 +3,8 @@
 # of the evaluation runs). The full model is the paper's row; w/o semantic guidance is added because
 # the paper motivates the Eq. 4 fusion by more accurate event prediction. The full row reuses the
 # cached training of Table 1/4's full model; the w/o-guidance row reuses Table 4's training. The
-# class-balanced row (ours, not the paper's) weighs L_event's rare positive steps up.
+# full model's L_event weighs the rare positive steps up (train.event_balance, the suite's default);
+# the plain-BCE row (ours) trains with the paper's unweighted BCE.
 ablation:
   name: events
   table: 10
@@ -11,11 +12,11 @@ ablation:
   rows:
     full: []
     no_guidance: [model.semantic_guidance=false]
-    balanced: [train.event_balance=true]
+    plain_bce: [train.event_balance=false]
   labels:
     full: "RaWMPC (Ours)"
     no_guidance: "w/o Semantic Guidance"
-    balanced: "Class-balanced event BCE"
+    plain_bce: "Plain event BCE (paper's L_event)"
   default: full
   metrics:
     - collision_vehicle/accuracy
@@ -42,5 +43,5 @@ ablation:
 hydra:
   sweeper:
     params:
-      ablation.row: full,no_guidance,balanced
+      ablation.row: full,no_guidance,plain_bce
       seed: 0,1,2
