@@ -8,7 +8,10 @@ notes: >-
   sampler's) instead of the cVAE's proposals; proposer_alone executes the first proposal without the
   world model's selection (Table 4's last row). Event recall and precision are pooled over the
   held-out risky episodes with a collision (any_collision: vehicle or static), scored at every step
-  of the horizon; the target is a recall of at least 0.8.
+  of the horizon; the target is a recall of at least 0.8. recall_k<k> and precision_k<k> are the
+  same at 0.5 among the steps k ahead in the rollout only: a pooled recall can come from a model
+  that fires at nearly every step a few steps ahead, at a precision near the share of collision
+  steps.
 paper: {}
 claims:
   - claim: "RaWMPC collides less than the same predictive control over random candidates"

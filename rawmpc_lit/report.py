@@ -44,7 +44,11 @@ EVENT_COLUMNS = {
     f"{g}/{s}"
     for g in events.EVENT_GROUPS
     for s in ("accuracy", "recall", "precision", "mean_p_pos", "mean_p_neg", "auroc")
-} | {f"{events.AHEAD_GROUP}/auroc_k{k}" for k in range(1, WorldModelConfig.max_horizon + 1)}
+} | {
+    f"{events.AHEAD_GROUP}/{s}_k{k}"
+    for s in ("auroc", "recall", "precision")
+    for k in range(1, WorldModelConfig.max_horizon + 1)
+}
 """Columns pooled over a seed's event episodes (``rawmpc_lit.eval.events``)."""
 
 LOWER = LOWER_IS_BETTER | {c for c in EVENT_COLUMNS if c.endswith("/mean_p_neg")}

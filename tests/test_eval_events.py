@@ -123,6 +123,26 @@ def test_auroc_per_step_ahead_pools_like_the_whole() -> None:
     assert "any_collision/auroc_k1" not in scores(confusion(truth, probability))  # no ahead
 
 
+def test_recall_and_precision_per_step_ahead_known_answers() -> None:
+    """k = 1: one collision step fires, one does not, and one other step fires (recall 1/2,
+    precision 1/2); k = 2: every step fires (recall 1, precision the base rate 1/4); k = 3: no
+    collision step and none fires (both undefined). They agree with ``confusion`` at 0.5 on the
+    steps of one k."""
+    truth = np.zeros((11, 4), dtype=bool)
+    ahead = np.array([1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3])
+    probability = np.full((11, 4), 0.2)
+    truth[[0, 1, 4], 0] = True
+    probability[[0, 2], 0] = 0.7
+    probability[4:8, 0] = 0.9
+    out = scores(confusion(truth, probability, ahead=ahead))
+    assert out["any_collision/recall_k1"] == 0.5 and out["any_collision/precision_k1"] == 0.5
+    assert out["any_collision/recall_k2"] == 1.0 and out["any_collision/precision_k2"] == 0.25
+    assert np.isnan(out["any_collision/recall_k3"]) and np.isnan(out["any_collision/precision_k3"])
+    at_k1 = scores(confusion(truth[:4], probability[:4]))
+    assert out["any_collision/recall_k1"] == at_k1["any_collision/recall"]
+    assert out["any_collision/precision_k1"] == at_k1["any_collision/precision"]
+
+
 def test_binned_auroc_known_answers() -> None:
     from rawmpc_lit.eval.events import binned_auroc
 

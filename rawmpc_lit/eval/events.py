@@ -10,7 +10,9 @@ predicted logits at those steps, so that accuracy, recall, precision, the mean p
 the AUROC (threshold-free: how well the model ranks event steps above the others) pool over any
 set of episodes. For any collision the histograms are also kept per step ahead ``k`` of the
 rollout, for an AUROC at each ``k`` (``any_collision/auroc_k<k>``): how far ahead the model still
-tells a collision step from the others.
+tells a collision step from the others; and the recall and precision at 0.5 among the steps ``k``
+ahead (``any_collision/recall_k<k>``, ``precision_k<k>``): a pooled recall can come from a model
+that fires at nearly every step far enough ahead.
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ LOGIT_EDGES = np.linspace(-8.0, 8.0, 65)
 """Bins of the logit histograms the AUROC is pooled from (64 bins of 0.25; logits beyond fall in
 the end bins)."""
 BINS = range(len(LOGIT_EDGES) - 1)
+FIRING_BINS = np.flatnonzero(LOGIT_EDGES[:-1] >= 0.0)
+"""The bins of logits of 0 and above: a probability of at least 0.5."""
 AHEAD_GROUP = "any_collision"
 """The group whose AUROC is also kept per step ahead."""
 
@@ -114,14 +118,28 @@ def confusion(
     return out
 
 
+def histograms(counts: Mapping[str, float], prefix: str) -> tuple[np.ndarray, np.ndarray]:
+    """The pooled ``<prefix>/hist_pos`` and ``hist_neg`` counts, as arrays over ``BINS``."""
+    return tuple(
+        np.array([counts.get(f"{prefix}/hist_{side}/{j}", 0.0) for j in BINS])
+        for side in ("pos", "neg")
+    )
+
+
 def histogram_auroc(counts: Mapping[str, float], prefix: str) -> float:
     """``binned_auroc`` of the pooled ``<prefix>/hist_pos|hist_neg`` counts."""
-    return binned_auroc(
-        *(
-            np.array([counts.get(f"{prefix}/hist_{side}/{j}", 0.0) for j in BINS])
-            for side in ("pos", "neg")
-        )
-    )
+    return binned_auroc(*histograms(counts, prefix))
+
+
+def histogram_recall_precision(counts: Mapping[str, float], prefix: str) -> tuple[float, float]:
+    """Recall and precision at 0.5 from the pooled ``<prefix>`` histograms: the steps whose
+    logit is 0 or above fire (a probability of exactly 0.5 fires here, not in ``confusion``).
+    NaN where undefined."""
+    positives, negatives = histograms(counts, prefix)
+    tp, fp = positives[FIRING_BINS].sum(), negatives[FIRING_BINS].sum()
+    recall = tp / positives.sum() if positives.sum() else float("nan")
+    precision = tp / (tp + fp) if tp + fp else float("nan")
+    return float(recall), float(precision)
 
 
 def binned_auroc(positives: np.ndarray, negatives: np.ndarray) -> float:
@@ -147,7 +165,8 @@ def event_episode(model: WorldModel, env, seed: int, horizon: int) -> dict[str, 
 def scores(counts: Mapping[str, float]) -> dict[str, float]:
     """Accuracy, recall, precision, the mean predicted probability at steps with and without
     the event (``mean_p_pos``, ``mean_p_neg``: how far apart the model holds them, whatever the
-    threshold) and the AUROC per group, from pooled counts (NaN if undefined)."""
+    threshold) and the AUROC per group, and any collision's AUROC, recall and precision per step
+    ahead, from pooled counts (NaN if undefined)."""
     out: dict[str, float] = {}
     for name in EVENT_GROUPS:
         tp, fp, fn, tn = (counts.get(f"{name}/{k}", 0.0) for k in ("tp", "fp", "fn", "tn"))
@@ -161,7 +180,10 @@ def scores(counts: Mapping[str, float]) -> dict[str, float]:
         out[f"{name}/mean_p_neg"] = p_neg / (fp + tn) if fp + tn else float("nan")
         out[f"{name}/auroc"] = histogram_auroc(counts, name)
     for k in steps_ahead(counts):
-        out[f"{AHEAD_GROUP}/auroc_k{k}"] = histogram_auroc(counts, f"{AHEAD_GROUP}/k{k}")
+        prefix = f"{AHEAD_GROUP}/k{k}"
+        out[f"{AHEAD_GROUP}/auroc_k{k}"] = histogram_auroc(counts, prefix)
+        recall, precision = histogram_recall_precision(counts, prefix)
+        out[f"{AHEAD_GROUP}/recall_k{k}"], out[f"{AHEAD_GROUP}/precision_k{k}"] = recall, precision
     return out
 
 
