@@ -6,7 +6,9 @@ notes: >-
   highway and construction-zone scenarios, 20 held-out routes each (seeds 10000+). random_candidates
   runs the same world model, cost and argmin over N random smooth manoeuvres (the interaction
   sampler's) instead of the cVAE's proposals; proposer_alone executes the first proposal without the
-  world model's selection (Table 4's last row). Event recall and precision are pooled over the
+  world model's selection (Table 4's last row); rawmpc_mixed (ours) selects among the 10 proposals
+  and 10 random smooth candidates (planner.random_candidates=10): the proposals of one state are
+  nearly one sequence, and the selection needs something to choose from. Event recall and precision are pooled over the
   held-out risky episodes with a collision (any_collision: vehicle or static), scored at every step
   of the horizon; the target is a recall of at least 0.8. recall_k<k> and precision_k<k> are the
   same at 0.5 among the steps k ahead in the rollout only: a pooled recall can come from a model

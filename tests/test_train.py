@@ -12,9 +12,12 @@ import numpy as np
 import pytest
 from helpers import kill_when
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 from rawmpc_lit.agents.loading import random_candidate_agent, rawmpc_agent
+from rawmpc_lit.agents.rawmpc import random_proposals
 from rawmpc_lit.env import make_env
+from rawmpc_lit.eval.selection import probe_run
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
 from rawmpc_lit.train import run, world_model_module
@@ -57,6 +60,14 @@ def test_smoke_training_leaves_checkpoints_that_load_and_drive(tmp_path) -> None
     assert len(drive(agent)) >= 3
     assert agent.last_plan is not None and agent.last_plan.candidates.shape[1:3] == (10, 3)
     assert len(drive(random_candidate_agent(run_dir))) >= 3
+    mixed = rawmpc_agent(run_dir, random_candidates=4)  # 4 random smooth ones after the 10
+    assert len(drive(mixed)) >= 3 and mixed.last_plan.candidates.shape[1] == 14
+    with pytest.raises(ValueError, match="random_candidates must be >= 0"):
+        rawmpc_agent(run_dir, random_candidates=-1)
+    env = make_env("rawmpc/highway-v0", {"vehicles_count": 4})
+    weights = OmegaConf.load(run_dir / "config.yaml").planner.event_weights
+    checked = probe_run(agent, random_proposals(10, 3), [env], [0], weights, max_steps=4)
+    assert checked["both"]["states"] == 2  # the selection check reads a trained run
 
 
 @pytest.mark.slow

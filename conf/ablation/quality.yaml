@@ -6,7 +6,8 @@
 # N candidates are made and whether the world model picks among them. Highway (the training
 # scenario) and the construction zone (a closed lane: static obstacles never seen in training),
 # 20 routes each, over 5 training seeds (3 left every difference's interval too wide to read).
-# Event prediction is scored once, on the rawmpc row (the world model is shared).
+# Event prediction is scored once, on the rawmpc row (the world model is shared). rawmpc_mixed
+# (ours, not the paper's) selects among the 10 proposals and 10 random smooth candidates.
 ablation:
   name: quality
   table: null
@@ -14,7 +15,8 @@ ablation:
     rawmpc: []
     random_candidates: [agent.build=rawmpc_lit.agents.loading.build_random_candidates, eval.events.episodes=0]
     proposer_alone: [planner.action_selection=false, eval.events.episodes=0]
-  labels: {rawmpc: "RaWMPC (proposals + selection)", random_candidates: "Random candidates + selection", proposer_alone: "Proposer alone"}
+    rawmpc_mixed: [planner.random_candidates=10, eval.events.episodes=0]
+  labels: {rawmpc: "RaWMPC (proposals + selection)", random_candidates: "Random candidates + selection", proposer_alone: "Proposer alone", rawmpc_mixed: "RaWMPC, + 10 random candidates (ours)"}
   default: rawmpc
   metrics: [Collision, RC, DS, any_collision/recall, any_collision/precision, any_collision/mean_p_pos, any_collision/mean_p_neg, any_collision/auroc, any_collision/auroc_k1, any_collision/auroc_k3, any_collision/recall_k1, any_collision/precision_k1, any_collision/recall_k5, any_collision/precision_k5]
   row: rawmpc
@@ -26,5 +28,5 @@ eval:                   # plain values, not row overrides: the command line may 
 hydra:
   sweeper:
     params:
-      ablation.row: rawmpc,random_candidates,proposer_alone
+      ablation.row: rawmpc,random_candidates,proposer_alone,rawmpc_mixed
       seed: 0,1,2,3,4

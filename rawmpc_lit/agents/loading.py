@@ -9,6 +9,7 @@ from omegaconf import DictConfig, OmegaConf
 from rawmpc_lit.agents.rawmpc import (
     PlanningAgent,
     Proposals,
+    joined_proposals,
     proposer_proposals,
     random_proposals,
 )
@@ -41,13 +42,20 @@ def _agent(
 
 def rawmpc_agent(run_dir: Path, replan_every: int = 1, seed: int = 0, **planner) -> PlanningAgent:
     """RaWMPC (``agent=rawmpc``): proposer -> world model -> argmin. ``planner`` overrides the
-    run's planner config (e.g. ``action_selection=False``)."""
+    run's planner config (e.g. ``action_selection=False``). With ``random_candidates`` K > 0
+    (ours, not the paper's), K random smooth candidates join the N proposals, after them."""
     p, world_model = _parts(run_dir, planner)
     proposer = ProposerModule.load_from_checkpoint(
         Path(run_dir) / "proposer.ckpt", world_model=world_model
     ).proposer
+    proposals = proposer_proposals(proposer, p["num_candidates"], seed)
+    extra = p.get("random_candidates", 0)  # a run config from before the option has none
+    if extra < 0:
+        raise ValueError(f"random_candidates must be >= 0, got {extra}")
+    if extra:
+        proposals = joined_proposals(proposals, random_proposals(extra, p["horizon"], seed))
     return _agent(
-        world_model, proposer_proposals(proposer, p["num_candidates"], seed), p, replan_every
+        world_model, proposals, {**p, "num_candidates": p["num_candidates"] + extra}, replan_every
     )
 
 

@@ -19,7 +19,7 @@ from rawmpc_lit.models.proposer import ActionProposer
 from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.candidates import CandidateSampler
 from rawmpc_lit.planning.controller import Plan, PredictiveController
-from rawmpc_lit.planning.predictors import LearnedPredictor
+from rawmpc_lit.planning.predictors import History, LearnedPredictor
 
 Proposals = Callable[[dict[str, np.ndarray]], torch.Tensor]
 """Maps the current observation to ``(1, N, H, 3)`` candidate sequences."""
@@ -57,6 +57,8 @@ class PlanningAgent:
     def reset(self, env: Any = None) -> None:
         self.history = HistoryTracker(1, self.history_length)
         self.last_plan: Plan | None = None
+        self.last_context: History | None = None
+        """The history ``last_plan`` was made from."""
         self._queue: list[np.ndarray] = []
 
     def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
@@ -65,7 +67,8 @@ class PlanningAgent:
             self._queue = []
         self.history.observe(obs["bev"][None], obs["ego"][None], new)
         if not self._queue:
-            self.last_plan = self.controller.plan(self.history.batch(), self.proposals(obs))
+            self.last_context = self.history.batch()
+            self.last_plan = self.controller.plan(self.last_context, self.proposals(obs))
             self._queue = list(self.last_plan.actions[0, : self.replan_every].numpy())
         action = np.asarray(self._queue.pop(0), dtype=np.float32)
         self.history.act(action[None])
@@ -89,3 +92,8 @@ def random_proposals(n: int, horizon: int, seed: int = 0) -> Proposals:
     """``n`` random smooth candidates (the random-candidate agent, no proposer)."""
     sampler, rng = CandidateSampler(), np.random.default_rng(seed)
     return lambda obs: torch.from_numpy(sampler.sample(n, horizon, rng))[None]
+
+
+def joined_proposals(*sources: Proposals) -> Proposals:
+    """The candidates of every source, one after the other (the first source's come first)."""
+    return lambda obs: torch.cat([source(obs) for source in sources], dim=1)

@@ -1,0 +1,252 @@
+"""``python -m rawmpc_lit.eval.selection --run DIR [DIR ...]``: does the world model's argmin pick
+the safer candidate?
+
+An open-loop check of the selection (Eq. 1) against the simulator, on the states RaWMPC itself
+visits. The run's RaWMPC agent drives held-out routes (seeds ``eval.first_seed`` onwards) of its
+training scenario, or of the ``--scenario`` ones (seen through the run's sensor, as in the
+benchmark); at every ``--every``-th step the state's candidates, from two sources, are scored
+twice:
+
+- by the world model: Eq. 6's cost, exactly as the planner computes it, and its collision terms
+  (``sum_k eta_k lambda_j E_kj`` over the two collision events: the predicted collision risk);
+- by the simulator: each candidate rolled out in its own copy of the scenario (the oracle
+  planner's ``OraclePredictor``), for whether it collides (vehicle or static) within ``H`` steps
+  and for the same cost on what really happens.
+
+The two sources are the proposer's ``N`` proposals (``proposals``) and ``N`` random smooth
+candidates (``random``, the interaction sampler's); ``both`` is the two together, ``2N``
+candidates whose first is the first proposal. Per source, over the probed states:
+
+- ``collision_rate``: the share of its candidates that collide;
+- ``first_collides``: the share of states whose first candidate collides (for ``proposals``,
+  what "the proposer alone" executes);
+- ``argmin_collides``: the share of states whose world-model least-cost candidate collides (what
+  RaWMPC, or the random-candidate agent, executes);
+- ``oracle_argmin_collides``: the same for the simulator's least-cost candidate (the best that a
+  selection by this cost could do);
+- ``risk_auroc`` and ``cost_auroc``: within a state, the chance that a colliding candidate has a
+  higher predicted collision risk, or cost, than a non-colliding one (ties half), pooled over the
+  pairs of every state that has both (NaN without any); 0.5 cannot tell them apart;
+- ``mixed_states``: how many probed states have both colliding and non-colliding candidates
+  (only those can tell a good selection from a bad one).
+
+The states are the same for both sources, so each difference (``argmin_collides`` against
+``first_collides``) is paired. With several runs (training seeds), the mean and the 95 %
+t-interval over them are printed too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+from tqdm import tqdm
+
+from rawmpc_lit.agents.loading import rawmpc_agent
+from rawmpc_lit.agents.rawmpc import PlanningAgent, Proposals, random_proposals
+from rawmpc_lit.env import make_env_from_cfg
+from rawmpc_lit.env.events import EVENT_TYPES
+from rawmpc_lit.eval.metrics import mean_ci
+from rawmpc_lit.eval.runner import scenario_config
+from rawmpc_lit.planning.cost import CostBreakdown, risk_aware_cost
+from rawmpc_lit.planning.predictors import OraclePredictor
+
+SOURCES = ("proposals", "random", "both")
+COLLISIONS = ("collision_vehicle", "collision_static")
+COLLISION_COLUMNS = [EVENT_TYPES.index(name) for name in COLLISIONS]
+COUNTS = ("mixed_states", "states")
+"""The metrics that are counts of states (every other one is a share or an AUROC)."""
+
+
+def within_state_auroc(scores: np.ndarray, collides: np.ndarray) -> float:
+    """The chance that a colliding candidate scores above a non-colliding one of the same state
+    (ties half), pooled over the pairs of every state: ``scores``, ``collides`` ``(S, M)``."""
+    wins = pairs = 0.0
+    for score, bad in zip(scores, collides, strict=True):
+        high, low = score[bad], score[~bad]
+        if not (len(high) and len(low)):
+            continue
+        diff = high[:, None] - low[None, :]
+        wins += (diff > 0).sum() + 0.5 * (diff == 0).sum()
+        pairs += diff.size
+    return float(wins / pairs) if pairs else float("nan")
+
+
+def collision_risk(cost: CostBreakdown) -> torch.Tensor:
+    """The collision terms of a cost, ``(B, N)``."""
+    return sum(cost.terms[name] for name in COLLISIONS)
+
+
+def source_scores(
+    predicted: CostBreakdown, true: CostBreakdown, collides: np.ndarray
+) -> dict[str, float]:
+    """The metrics of one source from the world model's cost (``predicted``) and the simulator's
+    (``true``) of its candidates and whether each collides, all over the same ``(S, M)``
+    states and candidates."""
+    states = np.arange(len(collides))
+    argmin = predicted.total.argmin(dim=1).numpy()
+    oracle = true.total.argmin(dim=1).numpy()
+    mixed = collides.any(axis=1) & ~collides.all(axis=1)
+    return {
+        "collision_rate": float(collides.mean()),
+        "first_collides": float(collides[:, 0].mean()),
+        "argmin_collides": float(collides[states, argmin].mean()),
+        "oracle_argmin_collides": float(collides[states, oracle].mean()),
+        "risk_auroc": within_state_auroc(collision_risk(predicted).numpy(), collides),
+        "cost_auroc": within_state_auroc(predicted.total.numpy(), collides),
+        "mixed_states": float(mixed.sum()),
+        "states": float(len(collides)),
+    }
+
+
+def probe_state(
+    agent: PlanningAgent, env, candidates: torch.Tensor, weights: Mapping[str, float]
+) -> tuple[CostBreakdown, CostBreakdown, np.ndarray]:
+    """World-model and simulator costs of ``candidates`` ``(1, M, H, 3)`` from the agent's last
+    planning context (the state ``env`` is in), and which of them collide ``(M,)``."""
+    predictor = agent.controller.predictor
+    context = agent.last_context
+    predicted = predictor.predict_candidates(context, candidates)
+    predicted_cost = risk_aware_cost(
+        predictor.goal(context), predicted.displacement, predicted.events, weights
+    )
+    oracle = OraclePredictor()
+    simulated = oracle.predict_candidates(env, candidates)
+    true_cost = risk_aware_cost(oracle.goal(env), simulated.displacement, simulated.events, weights)
+    collides = (simulated.events[0][..., COLLISION_COLUMNS] > 0.5).any(-1).any(-1).numpy()
+    return predicted_cost, true_cost, collides
+
+
+def cat_costs(costs: list[CostBreakdown], dim: int = 0) -> CostBreakdown:
+    """Costs joined along ``dim``: 0 stacks states, 1 joins the candidates of one state
+    (``total`` and ``terms`` only)."""
+    return CostBreakdown(
+        total=torch.cat([c.total for c in costs], dim),
+        terms={name: torch.cat([c.terms[name] for c in costs], dim) for name in costs[0].terms},
+        per_step={},
+    )
+
+
+def joined(*probes: tuple[CostBreakdown, CostBreakdown, np.ndarray]):
+    """One state's probes of several sources as one probe of all their candidates, in order."""
+    predicted, true, collides = zip(*probes, strict=True)
+    return cat_costs(list(predicted), 1), cat_costs(list(true), 1), np.concatenate(collides)
+
+
+def probe_run(
+    agent: PlanningAgent,
+    random_source: Proposals,
+    envs: Iterable,
+    seeds: Iterable[int],
+    weights: Mapping[str, float],
+    every: int = 2,
+    max_steps: int = 80,
+    progress: bool = True,
+) -> dict[str, dict[str, float]]:
+    """Drive ``agent`` from each route seed of each env for at most ``max_steps`` steps
+    (stopping where the episode ends) and probe every ``every``-th state; the metrics per source,
+    pooled over the envs' states."""
+    if every < 1 or max_steps < 1:
+        raise ValueError("every and max_steps must be >= 1")
+    if agent.replan_every != 1:
+        raise ValueError("the probed agent must plan at every step (replan_every=1)")
+    found: dict[str, list] = {s: [] for s in SOURCES}
+    routes = [(env, seed) for env in envs for seed in seeds]
+    bar = tqdm(total=len(routes) * max_steps, desc="selection", unit="step", disable=not progress)
+    for env, seed in routes:
+        obs, info = env.reset(seed=seed)
+        agent.reset(env)
+        for step in range(max_steps):
+            action = agent.act(obs, info)
+            if step % every == 0:
+                sources = {"proposals": agent.last_plan.candidates, "random": random_source(obs)}
+                for name, candidates in sources.items():
+                    found[name].append(probe_state(agent, env, candidates, weights))
+                found["both"].append(joined(found["proposals"][-1], found["random"][-1]))
+            obs, _, terminated, truncated, info = env.step(action)
+            bar.update()
+            if terminated or truncated:
+                bar.update(max_steps - step - 1)
+                break
+    bar.close()
+    if not found["proposals"]:
+        raise ValueError("no state was probed")
+    return {
+        name: source_scores(
+            cat_costs([p for p, _, _ in rows]),
+            cat_costs([t for _, t, _ in rows]),
+            np.stack([c for _, _, c in rows]),
+        )
+        for name, rows in found.items()
+    }
+
+
+def over_runs(
+    results: list[dict[str, dict[str, float]]],
+) -> dict[str, dict[str, list[float | None]]]:
+    """``[mean, low, high]`` (95 % t-interval, clipped to [0, 1] for the shares and AUROCs) of
+    every metric over the runs (``None`` where undefined: one run has no interval)."""
+
+    def interval(values: list[float], metric: str) -> list[float | None]:
+        bounds = (0.0, np.inf) if metric in COUNTS else (0.0, 1.0)
+        return [None if np.isnan(v) else v for v in mean_ci(np.array(values), bounds=bounds)]
+
+    return {
+        source: {
+            metric: interval([r[source][metric] for r in results], metric)
+            for metric in results[0][source]
+        }
+        for source in SOURCES
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m rawmpc_lit.eval.selection", description=__doc__
+    )
+    parser.add_argument("--run", type=Path, nargs="+", required=True, help="finished run dirs")
+    parser.add_argument(
+        "--scenario",
+        nargs="+",
+        help="scenarios (conf/env/ names) whose routes are driven (default: the run's own)",
+    )
+    parser.add_argument("--routes", type=int, default=5, help="held-out routes per scenario")
+    parser.add_argument("--every", type=int, default=2, help="probe every this many steps")
+    parser.add_argument("--max-steps", type=int, default=80, help="steps per route at most")
+    parser.add_argument("--out", type=Path, help="also write the JSON here")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    per_run = {}
+    for run in args.run:
+        cfg = OmegaConf.load(run / "config.yaml")
+        planner = OmegaConf.to_container(cfg.planner, resolve=True)
+        nodes = (
+            [scenario_config(cfg, name) for name in args.scenario]
+            if args.scenario
+            else [OmegaConf.to_container(cfg.env, resolve=True)]
+        )
+        seeds = range(cfg.eval.first_seed, cfg.eval.first_seed + args.routes)
+        per_run[str(run)] = probe_run(
+            rawmpc_agent(run, seed=cfg.seed),
+            random_proposals(planner["num_candidates"], planner["horizon"], cfg.seed),
+            [make_env_from_cfg(node) for node in nodes],
+            seeds,
+            planner["event_weights"],
+            args.every,
+            args.max_steps,
+        )
+    out = {"runs": per_run, "over_runs": over_runs(list(per_run.values()))}
+    text = json.dumps(out, indent=2).replace("NaN", "null")
+    print(text)
+    if args.out:
+        args.out.write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,134 @@
+"""The selection check: within-state AUROC and the per-source shares have known answers, and the
+simulator's collision labels of a state's candidates are right."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from helpers import crash_env, preset
+
+from rawmpc_lit.agents.rawmpc import PlanningAgent, joined_proposals, random_proposals
+from rawmpc_lit.eval.selection import joined, over_runs, probe_run, probe_state, source_scores
+from rawmpc_lit.eval.selection import within_state_auroc as auroc
+from rawmpc_lit.models import WorldModel
+from rawmpc_lit.planning.cost import CostBreakdown
+
+WEIGHTS = {"collision_vehicle": 30.0, "collision_static": 30.0, "off_road": 10.0}
+WEIGHTS["rule_violation"] = 15.0
+
+
+def agent(horizon: int = 4, n: int = 3, **kwargs) -> PlanningAgent:
+    torch.manual_seed(0)
+    model = WorldModel(preset("smoke")).eval()
+    return PlanningAgent(model, random_proposals(n, horizon), WEIGHTS, horizon, n, **kwargs)
+
+
+def test_within_state_auroc_known_answers() -> None:
+    bad = np.array([[True, False, False]])
+    assert auroc(np.array([[0.9, 0.1, 0.2]]), bad) == 1.0
+    assert auroc(np.array([[0.0, 0.1, 0.2]]), bad) == 0.0
+    assert auroc(np.array([[0.2, 0.1, 0.2]]), bad) == 0.75  # one win, one tie
+    # Pairs never cross states: a state with only colliding candidates and one with none.
+    assert np.isnan(auroc(np.array([[0.1, 0.1], [0.9, 0.9]]), np.array([[1, 1], [0, 0]], bool)))
+    two = auroc(
+        np.array([[0.9, 0.1, 0.2], [0.0, 0.5, 0.7]]), np.array([[1, 0, 0], [1, 1, 0]], bool)
+    )
+    assert two == pytest.approx((2 + 0) / 4)  # 2 of 2 pairs, then 0 of 2
+
+
+def cost(total: list[list[float]], risk: list[list[float]]) -> CostBreakdown:
+    total_, risk_ = torch.tensor(total), torch.tensor(risk, dtype=torch.float32)
+    # An off-road term that ranks the other way: the collision risk leaves it out.
+    terms = {"progress": total_ + 9 * risk_, "collision_vehicle": risk_, "off_road": -10 * risk_}
+    terms["collision_static"] = 0 * risk_
+    return CostBreakdown(total=total_, terms=terms, per_step={})
+
+
+def test_source_scores_known_answers() -> None:
+    collides = np.array([[True, False, False], [False, False, True], [False, False, False]])
+    # The world model picks candidate 1, 2, 0; the simulator 1, 0, 2.
+    predicted = cost(
+        [[5.0, 1.0, 3.0], [4.0, 6.0, 2.0], [0.0, 1.0, 2.0]], [[9, 1, 2], [1, 2, 3], 3 * [0]]
+    )
+    true = cost(
+        [[9.0, 1.0, 3.0], [1.0, 2.0, 9.0], [3.0, 2.0, 1.0]], [[9, 0, 0], [0, 0, 9], 3 * [0]]
+    )
+    out = source_scores(predicted, true, collides)
+    assert out["collision_rate"] == pytest.approx(2 / 9)
+    assert out["first_collides"] == pytest.approx(1 / 3)
+    assert out["argmin_collides"] == pytest.approx(1 / 3)  # state 1: candidate 2 collides
+    assert out["oracle_argmin_collides"] == 0.0
+    assert out["risk_auroc"] == pytest.approx((2 + 2) / 4)  # the collision terms rank both right
+    assert out["cost_auroc"] == pytest.approx((2 + 0) / 4)  # state 1's cost ranks it wrong
+    assert out["mixed_states"] == 2 and out["states"] == 3
+
+
+def test_the_simulator_labels_the_candidate_that_runs_into_the_car_ahead() -> None:
+    env = crash_env(gap=20.0)
+    obs = env.unwrapped.observation_type.observe()  # the state with the car ahead in view
+    info = {"time": 0.0}
+    planner = agent(horizon=6)
+    planner.act(obs, info)  # plans from this state: its context is the state's history
+    throttle, brake = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    candidates = torch.from_numpy(np.stack([np.tile(throttle, (6, 1)), np.tile(brake, (6, 1))]))
+    predicted, true, collides = probe_state(planner, env, candidates[None].float(), WEIGHTS)
+    assert collides.tolist() == [True, False]
+    assert true.total.shape == predicted.total.shape == (1, 2)
+    assert true.terms["collision_vehicle"][0, 0] > 0 and true.terms["collision_vehicle"][0, 1] == 0
+    assert env.unwrapped.vehicle.crashed is False  # the live scenario is untouched
+
+
+def test_probe_run_covers_every_probed_state_of_both_sources(highway) -> None:
+    planner = agent()
+    out = probe_run(
+        planner,
+        random_proposals(3, 4, seed=1),
+        [highway],
+        [0, 1],
+        WEIGHTS,
+        every=2,
+        max_steps=4,
+        progress=False,
+    )
+    for source in ("proposals", "random", "both"):
+        assert out[source]["states"] == 4  # steps 0 and 2 of two routes
+        assert 0 <= out[source]["mixed_states"] <= 4
+        for share in ("collision_rate", "first_collides", "argmin_collides"):
+            assert 0.0 <= out[source][share] <= 1.0
+    # Both sources together: the candidates of each, one after the other.
+    rates = (out["proposals"]["collision_rate"], out["random"]["collision_rate"])
+    assert out["both"]["collision_rate"] == pytest.approx(sum(rates) / 2)
+    assert out["both"]["first_collides"] == out["proposals"]["first_collides"]
+    assert out["both"]["mixed_states"] >= max(
+        out[s]["mixed_states"] for s in ("proposals", "random")
+    )
+    pooled = over_runs([out, out])
+    assert pooled["random"]["states"] == [4.0, 4.0, 4.0]  # equal values: a zero-width interval
+    runs = [{**out, "random": {**out["random"], "collision_rate": c}} for c in (0.0, 0.1)]
+    spread = over_runs(runs)
+    assert spread["random"]["collision_rate"][1] == 0.0  # clipped: a share is never below 0
+    with pytest.raises(ValueError, match="replan_every=1"):
+        probe_run(agent(replan_every=2), random_proposals(3, 4), [highway], [0], WEIGHTS)
+    with pytest.raises(ValueError, match="must be >= 1"):
+        probe_run(planner, random_proposals(3, 4), [highway], [0], WEIGHTS, every=0)
+
+
+def test_joined_probes_keep_every_candidate_in_order() -> None:
+    first = (cost([[1.0, 2.0]], [[0, 1]]), cost([[3.0, 4.0]], [[0, 0]]), np.array([False, True]))
+    second = (cost([[5.0]], [[2]]), cost([[6.0]], [[1]]), np.array([True]))
+    predicted, true, collides = joined(first, second)
+    assert predicted.total.tolist() == [[1.0, 2.0, 5.0]] and true.total.tolist() == [
+        [3.0, 4.0, 6.0]
+    ]
+    assert predicted.terms["collision_vehicle"].tolist() == [[0.0, 1.0, 2.0]]
+    assert collides.tolist() == [False, True, True]
+
+
+def test_joined_proposals_put_each_sources_candidates_after_the_last() -> None:
+    both = joined_proposals(random_proposals(2, 4, seed=0), random_proposals(3, 4, seed=1))
+    alone = random_proposals(2, 4, seed=0)({})
+    out = both({})
+    assert out.shape == (1, 5, 4, 3)
+    torch.testing.assert_close(out[:, :2], alone)
+    torch.testing.assert_close(out[:, 2:], random_proposals(3, 4, seed=1)({}))
