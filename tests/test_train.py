@@ -12,12 +12,10 @@ import numpy as np
 import pytest
 from helpers import kill_when
 from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
 from rawmpc_lit.agents.loading import random_candidate_agent, rawmpc_agent
-from rawmpc_lit.agents.rawmpc import random_proposals
 from rawmpc_lit.env import make_env
-from rawmpc_lit.eval.selection import probe_run
+from rawmpc_lit.eval import selection
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
 from rawmpc_lit.train import run, world_model_module
@@ -64,10 +62,12 @@ def test_smoke_training_leaves_checkpoints_that_load_and_drive(tmp_path) -> None
     assert len(drive(mixed)) >= 3 and mixed.last_plan.candidates.shape[1] == 14
     with pytest.raises(ValueError, match="random_candidates must be >= 0"):
         rawmpc_agent(run_dir, random_candidates=-1)
-    env = make_env("rawmpc/highway-v0", {"vehicles_count": 4})
-    weights = OmegaConf.load(run_dir / "config.yaml").planner.event_weights
-    checked = probe_run(agent, random_proposals(10, 3), [env], [0], weights, max_steps=4)
-    assert checked["both"]["states"] == 2  # the selection check reads a trained run
+    # The selection check reads a trained run: steps 0 and 2 of one route, as JSON.
+    out = tmp_path / "selection.json"
+    selection.main(["--run", str(run_dir), "--routes", "1", "--max-steps", "4", "--out", str(out)])
+    checked = json.loads(out.read_text())
+    assert checked["runs"][str(run_dir)]["both"]["states"] == 2
+    assert checked["over_runs"]["proposals"]["states"][1] is None  # one run: no interval
 
 
 @pytest.mark.slow

@@ -232,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         seeds = range(cfg.eval.first_seed, cfg.eval.first_seed + args.routes)
         per_run[str(run)] = probe_run(
-            rawmpc_agent(run, seed=cfg.seed),
+            rawmpc_agent(run, seed=cfg.seed, random_candidates=0),  # the proposals alone
             random_proposals(planner["num_candidates"], planner["horizon"], cfg.seed),
             [make_env_from_cfg(node) for node in nodes],
             seeds,
@@ -240,8 +240,11 @@ def main(argv: list[str] | None = None) -> int:
             args.every,
             args.max_steps,
         )
-    out = {"runs": per_run, "over_runs": over_runs(list(per_run.values()))}
-    text = json.dumps(out, indent=2).replace("NaN", "null")
+    runs = {
+        run: {s: {m: None if np.isnan(v) else v for m, v in d.items()} for s, d in scores.items()}
+        for run, scores in per_run.items()
+    }
+    text = json.dumps({"runs": runs, "over_runs": over_runs(list(per_run.values()))}, indent=2)
     print(text)
     if args.out:
         args.out.write_text(text + "\n")
