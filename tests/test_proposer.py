@@ -79,6 +79,22 @@ def test_proposer_shapes_and_action_box() -> None:
     ).all()
 
 
+def test_the_proposal_temperature_scales_how_far_the_proposals_spread() -> None:
+    torch.manual_seed(0)
+    proposer = ActionProposer(preset("smoke"), horizon=6).eval()
+    bev, ego = torch.rand(1, *BEV_SHAPE), torch.randn(1, 7)
+
+    def spread(temperature: float) -> float:
+        generator = torch.Generator().manual_seed(0)
+        plans = proposer.propose(bev, ego, 50, generator, temperature=temperature)
+        return float(plans.std(dim=1).mean())
+
+    assert spread(1e-6) < 1e-4  # all drawn at the prior's mean: one sequence
+    assert spread(0.5) < spread(1.0) < spread(3.0)
+    with pytest.raises(ValueError, match="temperature must be > 0"):
+        proposer.propose(bev, ego, 2, temperature=0.0)
+
+
 @pytest.mark.parametrize("with_negatives", [True, False])
 def test_proposer_losses_train_every_part(with_negatives: bool) -> None:
     torch.manual_seed(0)

@@ -60,6 +60,7 @@ def test_smoke_training_leaves_checkpoints_that_load_and_drive(tmp_path) -> None
     assert len(drive(random_candidate_agent(run_dir))) >= 3
     mixed = rawmpc_agent(run_dir, random_candidates=4)  # 4 random smooth ones after the 10
     assert len(drive(mixed)) >= 3 and mixed.last_plan.candidates.shape[1] == 14
+    assert len(drive(rawmpc_agent(run_dir, proposal_temperature=3.0))) >= 3
     with pytest.raises(ValueError, match="random_candidates must be >= 0"):
         rawmpc_agent(run_dir, random_candidates=-1)
     # The selection check reads a trained run: steps 0 and 2 of one route, as JSON.

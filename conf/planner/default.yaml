@@ -2,6 +2,7 @@
 horizon: 10             # H
 num_candidates: 10      # N
 random_candidates: 0    # K random smooth candidates beside the N proposals (ours; 0: the paper's)
+proposal_temperature: 1.0  # scales the prior's std the proposals are drawn with (ours; 1: the paper's)
 action_selection: true  # false: execute the proposal directly (Table 4, last row)
 event_weights:          # lambda_j (paper: off-road 10, rule 15, collisions 30)
   collision_vehicle: 30.0

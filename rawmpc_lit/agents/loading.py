@@ -43,13 +43,16 @@ def _agent(
 def rawmpc_agent(run_dir: Path, replan_every: int = 1, seed: int = 0, **planner) -> PlanningAgent:
     """RaWMPC (``agent=rawmpc``): proposer -> world model -> argmin. ``planner`` overrides the
     run's planner config (e.g. ``action_selection=False``). With ``random_candidates`` K > 0
-    (ours, not the paper's), K random smooth candidates join the N proposals, after them."""
+    (ours, not the paper's), K random smooth candidates join the N proposals, after them;
+    ``proposal_temperature`` (ours; 1: the paper's) scales the prior's standard deviation the
+    proposals are drawn with. A run config from before these options has neither."""
     p, world_model = _parts(run_dir, planner)
     proposer = ProposerModule.load_from_checkpoint(
         Path(run_dir) / "proposer.ckpt", world_model=world_model
     ).proposer
-    proposals = proposer_proposals(proposer, p["num_candidates"], seed)
-    extra = p.get("random_candidates", 0)  # a run config from before the option has none
+    temperature = p.get("proposal_temperature", 1.0)
+    proposals = proposer_proposals(proposer, p["num_candidates"], seed, temperature)
+    extra = p.get("random_candidates", 0)
     if extra < 0:
         raise ValueError(f"random_candidates must be >= 0, got {extra}")
     if extra:

@@ -75,15 +75,18 @@ class PlanningAgent:
         return action
 
 
-def proposer_proposals(proposer: ActionProposer, n: int, seed: int = 0) -> Proposals:
-    """``n`` candidates decoded from the distilled proposer's conditional prior."""
+def proposer_proposals(
+    proposer: ActionProposer, n: int, seed: int = 0, temperature: float = 1.0
+) -> Proposals:
+    """``n`` candidates decoded from the distilled proposer's conditional prior, its standard
+    deviation scaled by ``temperature``."""
     generator = torch.Generator().manual_seed(seed)
     proposer.eval()
 
     def propose(obs: dict[str, np.ndarray]) -> torch.Tensor:
         with torch.inference_mode():
             bev, ego = torch.from_numpy(obs["bev"])[None], torch.from_numpy(obs["ego"])[None]
-            return proposer.propose(bev, ego, n, generator).clone()
+            return proposer.propose(bev, ego, n, generator, temperature).clone()
 
     return propose
 

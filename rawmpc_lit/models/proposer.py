@@ -99,13 +99,22 @@ class ActionProposer(nn.Module):
         return torch.cat([torch.tanh(raw[..., :1]), torch.sigmoid(raw[..., 1:])], dim=-1)
 
     def propose(
-        self, bev: torch.Tensor, ego: torch.Tensor, n: int, generator: torch.Generator | None = None
+        self,
+        bev: torch.Tensor,
+        ego: torch.Tensor,
+        n: int,
+        generator: torch.Generator | None = None,
+        temperature: float = 1.0,
     ) -> torch.Tensor:
-        """``n`` candidates ``(B, n, H, 3)`` decoded from prior samples."""
+        """``n`` candidates ``(B, n, H, 3)`` decoded from prior samples; ``temperature`` scales
+        the prior's standard deviation they are drawn with (1: the prior itself)."""
+        if temperature <= 0:
+            raise ValueError(f"temperature must be > 0, got {temperature}")
         context = self.condition(bev, ego)
         prior = self.conditional_prior(context)
         expanded = Gaussian(
-            prior.mu[:, None].expand(-1, n, -1), prior.sigma[:, None].expand(-1, n, -1)
+            prior.mu[:, None].expand(-1, n, -1),
+            temperature * prior.sigma[:, None].expand(-1, n, -1),
         )
         return self.decode(context, expanded.sample(generator))
 
