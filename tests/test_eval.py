@@ -106,6 +106,28 @@ def test_table_has_a_row_per_config_of_an_agent(tmp_path) -> None:
     assert "70.0 [" in rows["aaaaaaaa"] and "20.0 [" in rows["bbbbbbbb"]
 
 
+def test_table_command_filters_scenarios_and_shows_the_collision_share(tmp_path, capsys) -> None:
+    store = ResultStore(tmp_path / "r.sqlite")
+    for run, hits in (
+        ("quality/rawmpc/seed0", (1.0, 0.0, 0.0, 0.0)),
+        ("quality/x/seed0", (1, 1, 0, 0)),
+    ):
+        for seed, hit in enumerate(hits):
+            scenario = "highway" if seed < 2 else "construction_zone"
+            key = RouteKey(run, "rawmpc", "aaaaaaaaaa11", scenario, seed)
+            store.add(key, {"driving_score": 50.0, "collision": float(hit)})
+    args = ["--results", str(tmp_path / "r.sqlite"), "--columns", "Collision", "DS"]
+    table.main(args)
+    rows = {line.split("|")[3].strip(): line for line in capsys.readouterr().out.splitlines()[2:]}
+    assert set(rows) == {"quality/rawmpc/seed0", "quality/x/seed0"}
+    assert "| 25.0 [" in rows["quality/rawmpc/seed0"] and "| 50.0 [" in rows["quality/x/seed0"]
+    table.main([*args, "--scenarios", "highway"])
+    rows = {line.split("|")[3].strip(): line for line in capsys.readouterr().out.splitlines()[2:]}
+    assert "| 50.0 [" in rows["quality/rawmpc/seed0"] and "| 100.0 [" in rows["quality/x/seed0"]
+    with pytest.raises(SystemExit):
+        table.main([*args, "--scenarios", "nowhere"])
+
+
 def test_replayed_traffic_follows_its_log_whatever_the_ego_does() -> None:
     env = make_env("rawmpc/highway-v0", {"record_frames": True, "expert_in_info": True})
     state = pdms.log_state(env, seed=10_000, start=6, history=5, steps=4)

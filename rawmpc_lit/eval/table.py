@@ -1,9 +1,12 @@
 """Benchmark tables from the results store: mean and 95% interval per evaluated run.
 
-``python -m rawmpc_lit.eval.table [--results PATH] [--agents a b ...]`` prints the Markdown table
-of DS / SR / Efficiency / Comfortness (and RC, PDMS in percent) of every run in the store. An
-agent evaluated under two configs (say, before and after a change to its training) has a row for
-each; the ``config`` column (the start of the config hash) tells them apart.
+``python -m rawmpc_lit.eval.table [--results PATH] [--agents a b ...] [--scenarios s ...]
+[--columns c ...]`` prints the Markdown table of DS / SR / Efficiency / Comfortness (and RC, PDMS
+in percent; or the ``--columns`` of ``COLUMNS``, e.g. ``Collision``) of every run in the store,
+over all its scenarios or the ``--scenarios`` given. An agent evaluated under two configs (say,
+before and after a change to its training) has a row for each; the ``config`` column (the start
+of the config hash) tells them apart, and the ``run`` column names the run (a sweep's is
+``<ablation>/<row>/seed<s>``).
 """
 
 from __future__ import annotations
@@ -96,15 +99,16 @@ def cell(row: pd.Series, column: str, digits: int = 1) -> str:
     return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
 
 
-def markdown(
-    summary: pd.DataFrame,
-    columns: tuple[str, ...] = ("DS", "SR", "Efficiency", "Comfortness", "RC", "PDMS"),
-) -> str:
+DEFAULT_COLUMNS = ("DS", "SR", "Efficiency", "Comfortness", "RC", "PDMS")
+
+
+def markdown(summary: pd.DataFrame, columns: tuple[str, ...] = DEFAULT_COLUMNS) -> str:
     """The benchmark table: mean [95% interval] per metric; routes = n of DS (PDMS: states)."""
     table = pd.DataFrame(
         {
             "agent": summary["agent"],
             "config": summary["config_hash"].str[:CONFIG_DIGITS],
+            "run": summary["run_id"],
             "routes": summary.get("DS/n", pd.Series(dtype=float)).fillna(0).astype(int),
             **{c: [cell(r, c) for _, r in summary.iterrows()] for c in columns},
         }
@@ -116,12 +120,19 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rawmpc_lit.eval.table", description=__doc__)
     parser.add_argument("--results", type=Path, default=Path("outputs/results.sqlite"))
     parser.add_argument("--agents", nargs="*", help="only these agents (default: all)")
+    parser.add_argument("--scenarios", nargs="*", help="only these scenarios (default: all)")
+    parser.add_argument(
+        "--columns", nargs="+", choices=list(COLUMNS), default=list(DEFAULT_COLUMNS), metavar="C"
+    )
     args = parser.parse_args(argv)
     if not args.results.exists():
         parser.error(f"no results store at {args.results}; run python -m rawmpc_lit.evaluate first")
-    frame = ResultStore(args.results).frame(**({"agent": args.agents} if args.agents else {}))
+    where = {"agent": args.agents, "scenario": args.scenarios}
+    frame = ResultStore(args.results).frame(**{k: v for k, v in where.items() if v})
     frame = frame[frame.run_id != "pdms_reference"]
-    print(markdown(summarize(frame)))
+    if frame.empty:
+        parser.error("no results match the filters")
+    print(markdown(summarize(frame), tuple(args.columns)))
     return 0
 
 
