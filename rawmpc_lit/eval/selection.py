@@ -53,7 +53,8 @@ from rawmpc_lit.env import make_env_from_cfg
 from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.eval.metrics import mean_ci
 from rawmpc_lit.eval.runner import scenario_config
-from rawmpc_lit.planning.cost import CostBreakdown, risk_aware_cost
+from rawmpc_lit.planning.controller import PredictiveController
+from rawmpc_lit.planning.cost import CostBreakdown
 from rawmpc_lit.planning.predictors import OraclePredictor
 
 SOURCES = ("proposals", "random", "both")
@@ -109,17 +110,11 @@ def probe_state(
 ) -> tuple[CostBreakdown, CostBreakdown, np.ndarray]:
     """World-model and simulator costs of ``candidates`` ``(1, M, H, 3)`` from the agent's last
     planning context (the state ``env`` is in), and which of them collide ``(M,)``."""
-    predictor = agent.controller.predictor
-    context = agent.last_context
-    predicted = predictor.predict_candidates(context, candidates)
-    predicted_cost = risk_aware_cost(
-        predictor.goal(context), predicted.displacement, predicted.events, weights
-    )
-    oracle = OraclePredictor()
-    simulated = oracle.predict_candidates(env, candidates)
-    true_cost = risk_aware_cost(oracle.goal(env), simulated.displacement, simulated.events, weights)
-    collides = (simulated.events[0][..., COLLISION_COLUMNS] > 0.5).any(-1).any(-1).numpy()
-    return predicted_cost, true_cost, collides
+    learned = PredictiveController(agent.controller.predictor, weights)
+    predicted = learned.plan(agent.last_context, candidates)
+    simulated = PredictiveController(OraclePredictor(), weights).plan(env, candidates)
+    events = simulated.prediction.events[0][..., COLLISION_COLUMNS]
+    return predicted.cost, simulated.cost, (events > 0.5).any(-1).any(-1).numpy()
 
 
 def cat_costs(costs: list[CostBreakdown], dim: int = 0) -> CostBreakdown:
