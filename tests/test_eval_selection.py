@@ -9,6 +9,7 @@ import torch
 from helpers import crash_env, preset
 
 from rawmpc_lit.agents.rawmpc import PlanningAgent, joined_proposals, random_proposals
+from rawmpc_lit.eval import selection
 from rawmpc_lit.eval.selection import joined, over_runs, probe_run, probe_state, source_scores
 from rawmpc_lit.eval.selection import within_state_auroc as auroc
 from rawmpc_lit.models import WorldModel
@@ -132,3 +133,14 @@ def test_joined_proposals_put_each_sources_candidates_after_the_last() -> None:
     assert out.shape == (1, 5, 4, 3)
     torch.testing.assert_close(out[:, :2], alone)
     torch.testing.assert_close(out[:, 2:], random_proposals(3, 4, seed=1)({}))
+
+
+def test_weight_overrides_parse_known_events_and_refuse_the_rest() -> None:
+    items = ["collision_vehicle=90", "off_road=2.5"]
+    assert selection.event_weights(items) == {"collision_vehicle": 90.0, "off_road": 2.5}
+    with pytest.raises(ValueError, match="unknown event 'nope'"):
+        selection.event_weights(["nope=1"])
+    with pytest.raises(ValueError, match="with a number"):
+        selection.event_weights(["off_road=high"])
+    with pytest.raises(SystemExit):  # the command says so before it loads any run
+        selection.main(["--run", "nowhere", "--weight", "off_road"])

@@ -31,8 +31,10 @@ candidates whose first is the first proposal. Per source, over the probed states
   (only those can tell a good selection from a bad one).
 
 The states are the same for both sources, so each difference (``argmin_collides`` against
-``first_collides``) is paired. With several runs (training seeds), the mean and the 95 %
-t-interval over them are printed too.
+``first_collides``) is paired. ``--weight NAME=VALUE`` changes an event's ``lambda_j`` in the cost
+the candidates are scored with (the world model's and the simulator's alike), not in the agent's
+own planner: the states visited stay the same, so the weights can be compared on them. With
+several runs (training seeds), the mean and the 95 % t-interval over them are printed too.
 """
 
 from __future__ import annotations
@@ -200,6 +202,21 @@ def over_runs(
     }
 
 
+def event_weights(items: Iterable[str]) -> dict[str, float]:
+    """``NAME=VALUE`` items -> ``{event: weight}``; an unknown event or a value that is not a
+    number is a ``ValueError``."""
+    weights = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        if name not in EVENT_TYPES:
+            raise ValueError(f"--weight: unknown event {name!r}; events are {list(EVENT_TYPES)}")
+        try:
+            weights[name] = float(value)
+        except ValueError:
+            raise ValueError(f"--weight takes NAME=VALUE with a number, got {item!r}") from None
+    return weights
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m rawmpc_lit.eval.selection", description=__doc__
@@ -213,8 +230,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--routes", type=int, default=5, help="held-out routes per scenario")
     parser.add_argument("--every", type=int, default=2, help="probe every this many steps")
     parser.add_argument("--max-steps", type=int, default=80, help="steps per route at most")
+    parser.add_argument(
+        "--weight",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help=f"an event's weight in the scoring cost (events: {', '.join(EVENT_TYPES)})",
+    )
     parser.add_argument("--out", type=Path, help="also write the JSON here")
     args = parser.parse_args(argv)
+    try:
+        overrides = event_weights(args.weight)
+    except ValueError as error:
+        parser.error(str(error))
     torch.set_num_threads(1)
     per_run = {}
     for run in args.run:
@@ -231,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
             random_proposals(planner["num_candidates"], planner["horizon"], cfg.seed),
             [make_env_from_cfg(node) for node in nodes],
             seeds,
-            planner["event_weights"],
+            {**planner["event_weights"], **overrides},
             args.every,
             args.max_steps,
         )
