@@ -30,6 +30,7 @@ train:
   eps1: [1.0, 0.0]      # start, end (linear over the budget)
   eps2: [0.0, 0.3]
   workers: null         # collector processes (null: one per core)
+  extra_scenarios: []   # conf/env names whose routes the collection mixes in beside env's (env i of the batch drives scenario i mod 1+len), seen through env's sensor and weather
   lr: 1.0e-4
   lr_min: 1.0e-5
   event_balance: true   # L_event's positives weighed by negatives / positives (false: the paper's plain BCE)

@@ -29,6 +29,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from rawmpc_lit.agents.interaction import RiskAwareInteraction
 from rawmpc_lit.env.raster import RasterSpec
+from rawmpc_lit.env_configs import env_node
 from rawmpc_lit.hashing import config_hash
 from rawmpc_lit.lit.interaction_data import InteractionDataModule, OnlineCollection
 from rawmpc_lit.lit.proposer_data import ProposerDataModule
@@ -41,6 +42,15 @@ from rawmpc_lit.planning.interaction import EpsilonSchedule, SoftSelection
 from rawmpc_lit.stages import Stage, exclusive, stage
 
 log = logging.getLogger(__name__)
+
+
+def extra_scenarios(cfg: DictConfig) -> list[tuple[str, dict[str, Any]]]:
+    """``(env_id, config)`` of ``train.extra_scenarios`` (``conf/env/`` names), each seen through
+    ``env``'s sensor and in its weather: the scenarios differ in roads and traffic, not in what the
+    agent observes or the conditions it trains in."""
+    sensor = OmegaConf.select(cfg, "env.config.observation")
+    nodes = [env_node(name, cfg.env.weather, sensor) for name in cfg.train.extra_scenarios]
+    return [(node["id"], node["config"]) for node in nodes]
 
 
 def data_module(cfg: DictConfig) -> InteractionDataModule:
@@ -59,6 +69,7 @@ def data_module(cfg: DictConfig) -> InteractionDataModule:
         capacity=t.capacity,
         num_workers=t.workers,
         seed=cfg.seed,
+        extra_scenarios=extra_scenarios(cfg),
     )
 
 

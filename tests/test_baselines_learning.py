@@ -16,8 +16,9 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import get_method
 
 from rawmpc_lit.agents.bc import BCModule, collect_expert_frames, frame_loader, noisy_expert
-from rawmpc_lit.agents.ppo import PolicyObservation, rollout_sizes
+from rawmpc_lit.agents.ppo import PolicyObservation, rollout_sizes, training_envs
 from rawmpc_lit.env import ACTION_HIGH, ACTION_LOW, make_env
+from rawmpc_lit.env.raster import BEV_CHANNELS
 from rawmpc_lit.paths import CONFIG_DIR
 from rawmpc_lit.train import run
 
@@ -31,11 +32,17 @@ def one_torch_thread() -> Iterator[None]:
     torch.set_num_threads(threads)
 
 
-def smoke_cfg(run_dir: Path, agent: str):
+def smoke_cfg(run_dir: Path, agent: str, *overrides: str):
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
         return compose(
             config_name="train",
-            overrides=["scale=smoke", f"run_dir={run_dir}", "train.workers=1", f"agent={agent}"],
+            overrides=[
+                "scale=smoke",
+                f"run_dir={run_dir}",
+                "train.workers=1",
+                f"agent={agent}",
+                *overrides,
+            ],
         )
 
 
@@ -116,6 +123,26 @@ def test_bc_regresses_the_expert_actions() -> None:
     # Not just the labels' mean: it fits the state-dependent part of the expert's actions too.
     constant = float(((labels - labels.mean(0)) ** 2).mean())
     assert after < 0.5 * constant, (constant, after)
+
+
+def test_bc_collects_the_expert_in_every_training_scenario() -> None:
+    zone = ("rawmpc/construction-zone-v0", {})
+    data = collect_expert_frames("rawmpc/highway-v0", {}, 60, 1, seed=0, extra_scenarios=[zone])
+    # One worker steps a highway env and a construction-zone one in turn: frames alternate.
+    barriers = data["bev"][:, BEV_CHANNELS.index("obstacles")].any(axis=(1, 2))
+    assert not barriers[0::2].any() and barriers[1::2].any()
+
+
+def test_ppo_steps_every_training_scenario(tmp_path) -> None:
+    mixed = ("train.extra_scenarios=[construction_zone]",)
+    envs = training_envs(smoke_cfg(tmp_path, "ppo", "train.workers=2", *mixed))
+    try:
+        ids = [spec.id for spec in envs.get_attr("spec")]
+    finally:
+        envs.close()
+    assert ids == ["rawmpc/highway-v0", "rawmpc/construction-zone-v0"]
+    with pytest.raises(ValueError, match="2 scenarios need at least as many envs, got 1"):
+        training_envs(smoke_cfg(tmp_path, "ppo", *mixed))
 
 
 def test_noisy_expert_executes_noise_but_labels_the_clean_action() -> None:

@@ -8,6 +8,7 @@ from helpers import BEV_SHAPE
 
 from rawmpc_lit.env import EVENT_TYPES
 from rawmpc_lit.env.collector import ParallelCollector, constant_policy, expert_policy
+from rawmpc_lit.env.raster import OBSTACLE
 
 
 def test_collects_batched_steps_across_workers_and_resets_episodes() -> None:
@@ -48,9 +49,29 @@ def test_expert_policy_needs_the_expert_in_info() -> None:
         expert_policy({"ego": np.zeros((1, 7))}, {})
 
 
+def test_extra_scenarios_alternate_over_the_batch() -> None:
+    zone = ("rawmpc/construction-zone-v0", {"expert_in_info": True})
+    config = {"expert_in_info": True}
+    with ParallelCollector(
+        "rawmpc/highway-v0", config, num_workers=2, envs_per_worker=2, extra_scenarios=[zone]
+    ) as c:
+        assert c.scenarios == ["rawmpc/highway-v0", "rawmpc/construction-zone-v0"] * 2
+        rollout = c.collect(expert_policy, 30)
+    # Only the construction zone has barriers, and its expert reaches them within 15 s.
+    barriers = (rollout.obs["seg"] == OBSTACLE).any(axis=(0, 2, 3))
+    assert barriers.tolist() == [False, True, False, True]
+
+
 def test_bad_sizes_are_rejected() -> None:
     with pytest.raises(ValueError, match="num_workers"):
         ParallelCollector("rawmpc/highway-v0", envs_per_worker=0)
+    with pytest.raises(ValueError, match="2 scenarios need at least as many envs, got 1"):
+        ParallelCollector(
+            "rawmpc/highway-v0",
+            num_workers=1,
+            envs_per_worker=1,
+            extra_scenarios=[("rawmpc/construction-zone-v0", {})],
+        )
     with (
         pytest.raises(ValueError, match="steps"),
         ParallelCollector("rawmpc/highway-v0", num_workers=1, envs_per_worker=1) as c,

@@ -15,10 +15,11 @@ from hydra import compose, initialize_config_dir
 
 from rawmpc_lit.agents.loading import random_candidate_agent, rawmpc_agent
 from rawmpc_lit.env import make_env
+from rawmpc_lit.env.raster import OBSTACLE
 from rawmpc_lit.eval import selection
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
-from rawmpc_lit.train import run, world_model_module
+from rawmpc_lit.train import data_module, extra_scenarios, run, world_model_module
 
 
 def smoke_cfg(run_dir: Path, *overrides: str):
@@ -146,6 +147,42 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     assert dirs("train.event_balance=false")["world_model_stage"] != base["world_model_stage"]
     plain_raster = dirs("env.config.observation.velocity_channels=false")
     assert plain_raster["world_model_stage"] != base["world_model_stage"]
+    mixed = dirs("train.extra_scenarios=[construction_zone]")
+    assert mixed["world_model_stage"] != base["world_model_stage"]
+
+
+def test_extra_scenarios_are_seen_through_the_envs_sensor_and_weather(tmp_path) -> None:
+    assert extra_scenarios(smoke_cfg(tmp_path / "run")) == []  # the default: env's alone
+    cfg = smoke_cfg(
+        tmp_path / "run",
+        "train.extra_scenarios=[construction_zone,merge]",
+        "env.weather=rainy",
+        "env.config.observation.rows=32",
+    )
+    (zone_id, zone), (merge_id, merge) = extra_scenarios(cfg)
+    assert (zone_id, merge_id) == ("rawmpc/construction-zone-v0", "rawmpc/merge-v0")
+    assert zone["zone_length"] == 40.0  # the scenario's own roads and traffic
+    for config in (zone, merge):
+        assert config["observation"] == dict(cfg.env.config.observation)
+        assert config["weather"] == "rainy"
+    with pytest.raises(ValueError, match="unknown scenario 'nowhere'"):
+        extra_scenarios(smoke_cfg(tmp_path / "run", "train.extra_scenarios=[nowhere]"))
+
+
+def test_the_warm_up_logs_clips_of_every_training_scenario(tmp_path) -> None:
+    overrides = ("train.budget=120", "train.warmup_ratio=0.5")  # 30 steps in each of two envs
+    highway_only = data_module(smoke_cfg(tmp_path / "run", *overrides))
+    mixed = data_module(
+        smoke_cfg(tmp_path / "run", *overrides, "train.extra_scenarios=[construction_zone]")
+    )
+    for data in (highway_only, mixed):
+        data.show_progress = False
+        data.warm_up()
+        assert data.collected["warmup"] == 60 and len(data.buffer) >= 60
+    # Only the construction zone's barriers light up the obstacle class.
+    n = len(mixed.buffer)
+    assert (mixed.buffer.seg[:n] == OBSTACLE).any(axis=(1, 2)).sum() > 0
+    assert not (highway_only.buffer.seg[: len(highway_only.buffer)] == OBSTACLE).any()
 
 
 @pytest.mark.slow

@@ -23,7 +23,7 @@ Writes ``run_dir/bc.ckpt`` (the LightningModule) and the logger's curves under `
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -39,7 +39,7 @@ from rawmpc_lit.env.collector import ParallelCollector, Policy
 from rawmpc_lit.env.raster import DEFAULT_SENSOR
 from rawmpc_lit.models.encoders import EGO_FEATURES, ego_features
 from rawmpc_lit.stages import stage
-from rawmpc_lit.train import make_logger
+from rawmpc_lit.train import extra_scenarios, make_logger
 
 CHUNK_STEPS = 256
 """Vector steps per collection call: the collector keeps a whole call's frames (``seg`` too) in
@@ -146,14 +146,21 @@ def collect_expert_frames(
     noise_steer: float = 0.0,
     noise_throttle: float = 0.0,
     seed: int = 0,
+    extra_scenarios: Sequence[tuple[str, Mapping[str, Any]]] = (),
 ) -> dict[str, np.ndarray]:
     """``bev`` (float16), ``ego`` and ``expert`` (the clean labels) of at least ``frames`` frames
-    (rounded up to whole vector steps, as RaWMPC's collection is) driven by ``noisy_expert``."""
+    (rounded up to whole vector steps, as RaWMPC's collection is) driven by ``noisy_expert``, in
+    ``env_id``'s scenario and the ``extra_scenarios`` (``ParallelCollector``)."""
     labels: list[np.ndarray] = []
     policy = noisy_expert(noise_steer, noise_throttle, np.random.default_rng(seed), labels)
     bev, ego = [], []
+    expert_in_info = {"expert_in_info": True}
     collector = ParallelCollector(
-        env_id, {**config, "expert_in_info": True}, num_workers=num_workers, seed=seed
+        env_id,
+        {**config, **expert_in_info},
+        num_workers=num_workers,
+        seed=seed,
+        extra_scenarios=[(name, {**c, **expert_in_info}) for name, c in extra_scenarios],
     )
     with collector:
         bev_shape = collector.obs["bev"].shape[1:]
@@ -184,7 +191,14 @@ def train_bc(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     a, t = cfg.agent, cfg.train
     env = OmegaConf.to_container(cfg.env, resolve=True)
     data = collect_expert_frames(
-        env["id"], env["config"], t.budget, t.workers, a.noise_steer, a.noise_throttle, cfg.seed
+        env["id"],
+        env["config"],
+        t.budget,
+        t.workers,
+        a.noise_steer,
+        a.noise_throttle,
+        cfg.seed,
+        extra_scenarios(cfg),
     )
     steps = t.epochs * t.steps_per_epoch
     module = BCModule(data["bev"].shape[1], a.features, a.lr, a.weight_decay)

@@ -37,16 +37,16 @@ from gymnasium import spaces
 from lightning.pytorch.loggers import Logger as LightningLogger
 from omegaconf import DictConfig, OmegaConf
 from stable_baselines3 import PPO
-from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import KVWriter, Logger
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from rawmpc_lit.agents.bc import DrivingEncoder
 from rawmpc_lit.env.collector import default_workers
 from rawmpc_lit.env.registry import make_env
 from rawmpc_lit.stages import stage
-from rawmpc_lit.train import make_logger
+from rawmpc_lit.train import extra_scenarios, make_logger
 
 POLICY_KEYS = ("bev", "ego")
 """The observation entries an agent may read."""
@@ -68,6 +68,14 @@ class PolicyObservation(gym.ObservationWrapper):
 def policy_env(env_id: str, config: Mapping[str, Any]) -> gym.Env:
     """A scenario with the policy's observation (module level: ``SubprocVecEnv`` pickles it)."""
     return PolicyObservation(make_env(env_id, config))
+
+
+def monitored_policy_env(env_id: str, config: Mapping[str, Any], seed: int) -> gym.Env:
+    """``policy_env`` as SB3's ``make_vec_env`` prepares each of its envs: the action space
+    seeded, a ``Monitor`` around it (its episode statistics reach the logs)."""
+    env = policy_env(env_id, config)
+    env.action_space.seed(seed)
+    return Monitor(env)
 
 
 class DrivingFeatures(BaseFeaturesExtractor):
@@ -116,19 +124,33 @@ def sb3_device(accelerator: str) -> str:
     return "cuda" if accelerator == "gpu" else "cpu"
 
 
-@stage("env", "train.budget", "train.workers", "agent", "trainer", "seed")
-def train_ppo(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
-    """PPO on the ``cfg.env`` scenario for (at most) ``cfg.train.budget`` frames."""
-    a = cfg.agent
+def training_envs(cfg: DictConfig) -> VecEnv:
+    """``train.workers`` envs (one per core by default) of ``cfg.env``'s scenario and
+    ``train.extra_scenarios``: env ``i`` drives scenario ``i mod 1+len``, as RaWMPC's collection
+    does."""
     env = OmegaConf.to_container(cfg.env, resolve=True)
+    scenarios = [(env["id"], env["config"]), *extra_scenarios(cfg)]
+    n_envs = cfg.train.workers or default_workers()
+    if len(scenarios) > n_envs:
+        raise ValueError(f"{len(scenarios)} scenarios need at least as many envs, got {n_envs}")
+    vec_env_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
+    vec_env = vec_env_cls(
+        [
+            partial(monitored_policy_env, *scenarios[i % len(scenarios)], cfg.seed + i)
+            for i in range(n_envs)
+        ]
+    )
+    vec_env.seed(cfg.seed)
+    return vec_env
+
+
+@stage("env", "train.budget", "train.workers", "train.extra_scenarios", "agent", "trainer", "seed")
+def train_ppo(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
+    """PPO on ``training_envs`` for (at most) ``cfg.train.budget`` frames."""
+    a = cfg.agent
     n_envs = cfg.train.workers or default_workers()
     n_steps, total = rollout_sizes(cfg.train.budget, a.n_steps, n_envs)
-    vec_env = make_vec_env(
-        partial(policy_env, env["id"], env["config"]),
-        n_envs=n_envs,
-        seed=cfg.seed,
-        vec_env_cls=SubprocVecEnv if n_envs > 1 else DummyVecEnv,
-    )
+    vec_env = training_envs(cfg)
     model = PPO(
         "MultiInputPolicy",
         vec_env,

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 from typing import Any
@@ -128,7 +128,12 @@ class Rollout:
 
 
 class ParallelCollector:
-    """Steps ``num_workers * envs_per_worker`` copies of a scenario; finished episodes reset."""
+    """Steps ``num_workers * envs_per_worker`` envs of a scenario; finished episodes reset.
+
+    ``extra_scenarios`` (``(env_id, config)`` pairs) mix other scenarios in: env ``i`` of the flat
+    batch runs scenario ``i % (1 + len(extra_scenarios))``, the first being ``env_id``'s. Their
+    observations must have the same spaces.
+    """
 
     def __init__(
         self,
@@ -137,6 +142,7 @@ class ParallelCollector:
         num_workers: int | None = None,
         envs_per_worker: int = 2,
         seed: int = 0,
+        extra_scenarios: Sequence[tuple[str, Mapping[str, Any]]] = (),
     ) -> None:
         self.num_workers = num_workers or default_workers()
         if self.num_workers < 1 or envs_per_worker < 1:
@@ -146,15 +152,23 @@ class ParallelCollector:
             )
         self.envs_per_worker = envs_per_worker
         self.num_envs = self.num_workers * envs_per_worker
-        member = partial(make_env, env_id, dict(config or {}))
-        group = partial(EnvGroup, [member] * envs_per_worker)
+        scenarios = [(env_id, config or {}), *extra_scenarios]
+        if len(scenarios) > self.num_envs:
+            raise ValueError(
+                f"{len(scenarios)} scenarios need at least as many envs, got {self.num_envs}"
+            )
+        picked = [scenarios[i % len(scenarios)] for i in range(self.num_envs)]
+        self.scenarios = [name for name, _ in picked]  # the scenario id of every env
+        members = [partial(make_env, name, dict(cfg)) for name, cfg in picked]
+        groups = [
+            partial(EnvGroup, members[w * envs_per_worker : (w + 1) * envs_per_worker])
+            for w in range(self.num_workers)
+        ]
         # ``copy=False``: observations are views of shared memory; ``collect`` copies what it keeps.
         # An explicit start method: inside a launcher's worker (joblib's loky) the default one
         # cannot hand the shared-memory buffers to the env processes.
         context = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-        self.envs = AsyncVectorEnv(
-            [group] * self.num_workers, shared_memory=True, copy=False, context=context
-        )
+        self.envs = AsyncVectorEnv(groups, shared_memory=True, copy=False, context=context)
         obs, info = self.envs.reset(
             seed=[seed + w * envs_per_worker for w in range(self.num_workers)]
         )

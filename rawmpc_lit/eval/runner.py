@@ -33,10 +33,10 @@ from rawmpc_lit.agents.base import Agent
 from rawmpc_lit.agents.privileged import OracleAgent
 from rawmpc_lit.env import make_env
 from rawmpc_lit.env.collector import default_workers
+from rawmpc_lit.env_configs import env_node
 from rawmpc_lit.eval import events, pdms
 from rawmpc_lit.eval.routes import drive_route, route_metrics
 from rawmpc_lit.eval.store import ResultStore, RouteKey
-from rawmpc_lit.paths import CONFIG_DIR
 
 DONE_METRIC = {"route": "driving_score", "pdms": "pdms", "events": "kept"}
 UNHASHED_KEYS = (
@@ -75,17 +75,7 @@ def scenario_config(cfg: DictConfig, scenario: str) -> dict[str, Any]:
     """The ``conf/env/<scenario>.yaml`` node, in ``eval.weather`` if that is set, seen through
     ``cfg.env``'s sensor (``config.observation``, the BEV raster the agent was trained on): the
     scenarios differ in roads and traffic, not in what the agent observes."""
-    path = CONFIG_DIR / "env" / f"{scenario}.yaml"
-    if not path.exists():
-        known = sorted(p.stem for p in (CONFIG_DIR / "env").glob("*.yaml"))
-        raise ValueError(f"unknown scenario {scenario!r}; choose from {known}")
-    node = OmegaConf.load(path)
-    if cfg.eval.weather is not None:
-        node.weather = cfg.eval.weather
-    sensor = OmegaConf.select(cfg, "env.config.observation")
-    if sensor is not None:
-        node.config.observation = sensor
-    return OmegaConf.to_container(node, resolve=True)
+    return env_node(scenario, cfg.eval.weather, OmegaConf.select(cfg, "env.config.observation"))
 
 
 def reference_hash(cfg: DictConfig, scenario: str) -> str:

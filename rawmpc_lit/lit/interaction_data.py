@@ -12,7 +12,7 @@ is, its future past the episode's end masked (``ReplayBuffer.sample``).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -114,7 +114,10 @@ class InteractionDataModule(L.LightningDataModule):
         envs_per_worker: int = 2,
         seed: int = 0,
         progress: bool = True,
+        extra_scenarios: Sequence[tuple[str, Mapping[str, Any]]] = (),
     ) -> None:
+        """``extra_scenarios``: ``(env_id, config)`` of other scenarios whose routes the
+        collections mix in beside ``env_id``'s (``ParallelCollector``)."""
         super().__init__()
         if not 0.0 <= warmup_ratio < 1.0:
             raise ValueError(f"warmup_ratio must be in [0, 1), got {warmup_ratio}")
@@ -126,6 +129,7 @@ class InteractionDataModule(L.LightningDataModule):
         self.steps_per_epoch, self.batch_size = steps_per_epoch, batch_size
         self.num_workers, self.envs_per_worker = num_workers, envs_per_worker
         self.seed, self.show_progress = seed, progress
+        self.extra_scenarios = [(name, dict(config)) for name, config in extra_scenarios]
         self.buffer = ReplayBuffer(
             capacity, RasterSpec.from_config(self.env_config.get("observation", {})).shape
         )
@@ -155,13 +159,14 @@ class InteractionDataModule(L.LightningDataModule):
     def _collect(self, policy: Policy, frames: int, warmup: bool, expert: bool) -> Rollout | None:
         if frames <= 0:
             return None
-        config = {**self.env_config, "expert_in_info": expert}
+        expert_in_info = {"expert_in_info": expert}
         collector = ParallelCollector(
             self.env_id,
-            config,
+            {**self.env_config, **expert_in_info},
             self.num_workers,
             self.envs_per_worker,
             seed=self.seed + self._next_id,
+            extra_scenarios=[(n, {**c, **expert_in_info}) for n, c in self.extra_scenarios],
         )
         with collector:
             steps = math.ceil(frames / collector.num_envs)
