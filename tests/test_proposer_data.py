@@ -175,3 +175,5 @@ def test_the_distilled_proposer_proposes_per_state_what_its_labels_say() -> None
     scores = trainer.validate(module, batch, verbose=False)[0]
     assert scores["proposer/val_mse"] < 0.1 * scores["proposer/val_label_variance"]
     assert scores["proposer/val_label_variance"] == pytest.approx(0.16 * 2 / 3, rel=1e-4)
+    # The closest of the 10 proposals is no farther than the prior mean's plan, up to noise.
+    assert scores["proposer/val_best_mse"] <= scores["proposer/val_mse"] + 1e-3

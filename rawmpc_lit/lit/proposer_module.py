@@ -7,8 +7,10 @@ dropped. ``beta`` rises linearly from 0 to ``beta_max`` over ``max_steps``.
 
 Validation, on held-out labelled states: ``val_mse``, how far the plan decoded from the prior's
 mean is from ``A+``, against ``val_label_variance``, the MSE of the best constant plan (a
-proposer that ignores the state scores that); and ``val_spread``, the standard deviation of
-``proposals`` sampled plans within a state (0: the proposals are one plan).
+proposer that ignores the state scores that); ``val_best_mse``, the MSE of the closest of
+``proposals`` sampled plans; ``val_spread``, their standard deviation within a state (0: the
+proposals are one plan); and ``val_kl``, ``KL(q+ || p^c)`` in nats (near 0: the latent carries
+nothing about ``A+``, it has collapsed).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import lightning as L
 import torch
 import torch.nn.functional as F
 
-from rawmpc_lit.models.proposer import ActionProposer, proposer_losses
+from rawmpc_lit.models.proposer import ActionProposer, kl_divergence, proposer_losses
 from rawmpc_lit.models.world_model import WorldModel
 
 
@@ -63,13 +65,16 @@ class ProposerModule(L.LightningModule):
     def validation_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
         bev, positive = batch["bev"].float(), batch["positive"]
         context = self.proposer.condition(bev, batch["ego"])
-        mean_plan = self.proposer.decode(context, self.proposer.conditional_prior(context).mu)
+        prior = self.proposer.conditional_prior(context)
+        mean_plan = self.proposer.decode(context, prior.mu)
         generator = torch.Generator(device=bev.device).manual_seed(0)
         plans = self.proposer.propose(bev, batch["ego"], self.hparams.proposals, generator)
         scores = {
             "val_mse": F.mse_loss(mean_plan, positive),
+            "val_best_mse": (plans - positive[:, None]).pow(2).mean(dim=(-2, -1)).amin(1).mean(),
             "val_label_variance": (positive - positive.mean(dim=0)).pow(2).mean(),
             "val_spread": plans.std(dim=1).mean(),
+            "val_kl": kl_divergence(self.proposer.encode(context, positive), prior).mean(),
         }
         for name, value in scores.items():
             self.log(f"proposer/{name}", value, batch_size=positive.shape[0])
