@@ -113,16 +113,16 @@ def test_proposer_losses_train_every_part(with_negatives: bool) -> None:
     assert not starved
 
 
-def test_the_reconstruction_is_the_sequences_unit_gaussian_nll() -> None:
+def test_the_reconstruction_is_the_mean_squared_error_over_the_sequence() -> None:
     """A decoder with zero weights decodes every z to steer 0 and pedals 0.5 (tanh 0,
-    sigmoid 0): against an all-zero A+ of H = 4 steps the NLL is 0.5 * 4 * (0 + 0.25 + 0.25)."""
+    sigmoid 0): against an all-zero A+ the error is (0 + 0.25 + 0.25) / 3 per value."""
     proposer = ActionProposer(preset("smoke"), horizon=4)
     for weight in proposer.decoder.parameters():
         torch.nn.init.zeros_(weight)
     bev, ego = torch.rand(2, *BEV_SHAPE), torch.randn(2, 7)
     losses = proposer_losses(proposer, bev, ego, torch.zeros(2, 4, 3), None, 0.1, 0.1, 0.3)
-    assert losses["reconstruction"].item() == pytest.approx(1.0)
-    assert losses["total"].item() == pytest.approx(1.0 + 0.1 * losses["kl"].item())
+    assert losses["reconstruction"].item() == pytest.approx(0.5 / 3)
+    assert losses["total"].item() == pytest.approx(0.5 / 3 + 0.1 * losses["kl"].item())
 
 
 def test_proposer_learns_to_propose_the_positive() -> None:

@@ -135,21 +135,17 @@ def proposer_losses(
     contrastive_weight: float,
     tau: float,
 ) -> dict[str, torch.Tensor]:
-    """Eq. 15: ``E_q+[-log p(A+ | z, s)] + beta KL(q+ || p^c) + lambda L_c``, per state.
+    """Eq. 15: ``E_q+[-log p(A+ | z, s)] + beta KL(q+ || p^c) + lambda L_c``.
 
-    The reconstruction term is the negative log-likelihood of the whole sequence ``A+`` under a
-    unit-variance Gaussian decoder, up to a constant: half the squared error summed over its
-    ``H x 3`` values. (Their mean instead divides the likelihood by ``3H``, as if the decoder's
-    standard deviation were ``sqrt(3H / 2)``, about 3.9 at H = 10 on actions within [-1, 1]; the
-    KL then outweighs anything the latent could explain, and the latent collapses.) Negatives are
-    encoded but never reconstructed. ``negatives=None`` (the "positive only" and "expert"
-    supervisions of Table 6) drops the contrastive term.
+    The reconstruction term is the Gaussian negative log-likelihood up to a constant (an MSE,
+    averaged over the sequence's ``H x 3`` values); negatives are encoded but never
+    reconstructed. ``negatives=None`` (the "positive only" and "expert" supervisions of Table 6)
+    drops the contrastive term.
     """
     context = model.condition(bev, ego)
     q_pos = model.encode(context, positive)
     prior = model.conditional_prior(context)
-    error = model.decode(context, q_pos.sample()) - positive
-    reconstruction = 0.5 * error.pow(2).flatten(1).sum(1).mean()
+    reconstruction = F.mse_loss(model.decode(context, q_pos.sample()), positive)
     kl = kl_divergence(q_pos, prior).mean()
     losses = {"reconstruction": reconstruction, "kl": kl}
     total = reconstruction + beta * kl
