@@ -4,7 +4,8 @@
 # smooth candidates, and than the proposer alone? All three rows share one training per seed (the
 # candidate source and action_selection are in no stage's hash); they differ only in how the
 # N candidates are made and whether the world model picks among them. Highway (the training
-# scenario) and the construction zone (a closed lane: static obstacles never seen in training),
+# scenario) and the construction zone (a closed lane: static obstacles never seen in training, unless
+# train.extra_scenarios=[construction_zone]),
 # 20 routes each, over 5 training seeds (3 left every difference's interval too wide to read).
 # Event prediction is scored once, on the rawmpc row (the world model is shared). rawmpc_mixed
 # (ours, not the paper's) selects among the 10 proposals and 10 random smooth candidates.
