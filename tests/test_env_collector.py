@@ -7,7 +7,12 @@ import pytest
 from helpers import BEV_SHAPE
 
 from rawmpc_lit.env import EVENT_TYPES
-from rawmpc_lit.env.collector import ParallelCollector, constant_policy, expert_policy
+from rawmpc_lit.env.collector import (
+    ParallelCollector,
+    constant_policy,
+    expert_policy,
+    scenario_per_env,
+)
 from rawmpc_lit.env.raster import OBSTACLE
 
 
@@ -47,6 +52,14 @@ def test_events_reach_the_collector_even_on_the_final_step() -> None:
 def test_expert_policy_needs_the_expert_in_info() -> None:
     with pytest.raises(KeyError, match="expert_in_info"):
         expert_policy({"ego": np.zeros((1, 7))}, {})
+
+
+def test_scenarios_are_dealt_to_the_envs_in_turn() -> None:
+    a, b, c = ("a", {}), ("b", {"x": 1}), ("c", {})
+    assert scenario_per_env([a], 3) == [a, a, a]
+    assert scenario_per_env([a, b, c], 4) == [a, b, c, a]
+    with pytest.raises(ValueError, match="3 scenarios need at least as many envs, got 2"):
+        scenario_per_env([a, b, c], 2)
 
 
 def test_extra_scenarios_alternate_over_the_batch() -> None:

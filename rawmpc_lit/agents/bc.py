@@ -35,7 +35,7 @@ from torch import nn
 from torch.utils.data import DataLoader, RandomSampler, TensorDataset
 
 from rawmpc_lit.env.action import ACTION_HIGH, ACTION_LOW
-from rawmpc_lit.env.collector import ParallelCollector, Policy
+from rawmpc_lit.env.collector import ParallelCollector, Policy, Scenario
 from rawmpc_lit.env.raster import DEFAULT_SENSOR
 from rawmpc_lit.models.encoders import EGO_FEATURES, ego_features
 from rawmpc_lit.stages import stage
@@ -146,7 +146,7 @@ def collect_expert_frames(
     noise_steer: float = 0.0,
     noise_throttle: float = 0.0,
     seed: int = 0,
-    extra_scenarios: Sequence[tuple[str, Mapping[str, Any]]] = (),
+    extra_scenarios: Sequence[Scenario] = (),
 ) -> dict[str, np.ndarray]:
     """``bev`` (float16), ``ego`` and ``expert`` (the clean labels) of at least ``frames`` frames
     (rounded up to whole vector steps, as RaWMPC's collection is) driven by ``noisy_expert``, in

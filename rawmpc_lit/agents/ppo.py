@@ -43,7 +43,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from rawmpc_lit.agents.bc import DrivingEncoder
-from rawmpc_lit.env.collector import default_workers
+from rawmpc_lit.env.collector import default_workers, scenario_per_env
 from rawmpc_lit.env.registry import make_env
 from rawmpc_lit.stages import stage
 from rawmpc_lit.train import extra_scenarios, make_logger
@@ -129,15 +129,13 @@ def training_envs(cfg: DictConfig) -> VecEnv:
     ``train.extra_scenarios``: env ``i`` drives scenario ``i mod 1+len``, as RaWMPC's collection
     does."""
     env = OmegaConf.to_container(cfg.env, resolve=True)
-    scenarios = [(env["id"], env["config"]), *extra_scenarios(cfg)]
     n_envs = cfg.train.workers or default_workers()
-    if len(scenarios) > n_envs:
-        raise ValueError(f"{len(scenarios)} scenarios need at least as many envs, got {n_envs}")
+    picked = scenario_per_env([(env["id"], env["config"]), *extra_scenarios(cfg)], n_envs)
     vec_env_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
     vec_env = vec_env_cls(
         [
-            partial(monitored_policy_env, *scenarios[i % len(scenarios)], cfg.seed + i)
-            for i in range(n_envs)
+            partial(monitored_policy_env, name, config, cfg.seed + i)
+            for i, (name, config) in enumerate(picked)
         ]
     )
     vec_env.seed(cfg.seed)

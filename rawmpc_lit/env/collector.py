@@ -51,6 +51,17 @@ def constant_policy(action: np.ndarray) -> Policy:
     return policy
 
 
+Scenario = tuple[str, Mapping[str, Any]]
+"""``(env_id, config)``."""
+
+
+def scenario_per_env(scenarios: Sequence[Scenario], num_envs: int) -> list[Scenario]:
+    """The scenario of each of ``num_envs`` envs: env ``i`` drives ``scenarios[i % len]``."""
+    if len(scenarios) > num_envs:
+        raise ValueError(f"{len(scenarios)} scenarios need at least as many envs, got {num_envs}")
+    return [scenarios[i % len(scenarios)] for i in range(num_envs)]
+
+
 class EnvGroup(gym.Env):
     """Several scenarios stepped in turn in one process; each resets itself when its episode ends.
 
@@ -130,9 +141,8 @@ class Rollout:
 class ParallelCollector:
     """Steps ``num_workers * envs_per_worker`` envs of a scenario; finished episodes reset.
 
-    ``extra_scenarios`` (``(env_id, config)`` pairs) mix other scenarios in: env ``i`` of the flat
-    batch runs scenario ``i % (1 + len(extra_scenarios))``, the first being ``env_id``'s. Their
-    observations must have the same spaces.
+    ``extra_scenarios`` mix other scenarios in (``scenario_per_env``, the first being
+    ``env_id``'s). Their observations must have the same spaces.
     """
 
     def __init__(
@@ -142,7 +152,7 @@ class ParallelCollector:
         num_workers: int | None = None,
         envs_per_worker: int = 2,
         seed: int = 0,
-        extra_scenarios: Sequence[tuple[str, Mapping[str, Any]]] = (),
+        extra_scenarios: Sequence[Scenario] = (),
     ) -> None:
         self.num_workers = num_workers or default_workers()
         if self.num_workers < 1 or envs_per_worker < 1:
@@ -152,12 +162,7 @@ class ParallelCollector:
             )
         self.envs_per_worker = envs_per_worker
         self.num_envs = self.num_workers * envs_per_worker
-        scenarios = [(env_id, config or {}), *extra_scenarios]
-        if len(scenarios) > self.num_envs:
-            raise ValueError(
-                f"{len(scenarios)} scenarios need at least as many envs, got {self.num_envs}"
-            )
-        picked = [scenarios[i % len(scenarios)] for i in range(self.num_envs)]
+        picked = scenario_per_env([(env_id, config or {}), *extra_scenarios], self.num_envs)
         self.scenarios = [name for name, _ in picked]  # the scenario id of every env
         members = [partial(make_env, name, dict(cfg)) for name, cfg in picked]
         groups = [

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, IterableDataset
 
-from rawmpc_lit.env.collector import ParallelCollector, Policy, Rollout, expert_policy
+from rawmpc_lit.env.collector import ParallelCollector, Policy, Rollout, Scenario, expert_policy
 from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.lit.replay import ReplayBuffer
@@ -114,7 +114,7 @@ class InteractionDataModule(L.LightningDataModule):
         envs_per_worker: int = 2,
         seed: int = 0,
         progress: bool = True,
-        extra_scenarios: Sequence[tuple[str, Mapping[str, Any]]] = (),
+        extra_scenarios: Sequence[Scenario] = (),
     ) -> None:
         """``extra_scenarios``: ``(env_id, config)`` of other scenarios whose routes the
         collections mix in beside ``env_id``'s (``ParallelCollector``)."""
