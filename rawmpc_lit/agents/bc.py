@@ -154,13 +154,13 @@ def collect_expert_frames(
     labels: list[np.ndarray] = []
     policy = noisy_expert(noise_steer, noise_throttle, np.random.default_rng(seed), labels)
     bev, ego = [], []
-    expert_in_info = {"expert_in_info": True}
     collector = ParallelCollector(
         env_id,
-        {**config, **expert_in_info},
+        config,
         num_workers=num_workers,
         seed=seed,
-        extra_scenarios=[(name, {**c, **expert_in_info}) for name, c in extra_scenarios],
+        extra_scenarios=extra_scenarios,
+        overrides={"expert_in_info": True},
     )
     with collector:
         bev_shape = collector.obs["bev"].shape[1:]

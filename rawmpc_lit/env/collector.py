@@ -142,7 +142,8 @@ class ParallelCollector:
     """Steps ``num_workers * envs_per_worker`` envs of a scenario; finished episodes reset.
 
     ``extra_scenarios`` mix other scenarios in (``scenario_per_env``, the first being
-    ``env_id``'s). Their observations must have the same spaces.
+    ``env_id``'s). Their observations must have the same spaces. ``overrides`` are config keys
+    set in every scenario (e.g. ``expert_in_info``).
     """
 
     def __init__(
@@ -153,6 +154,7 @@ class ParallelCollector:
         envs_per_worker: int = 2,
         seed: int = 0,
         extra_scenarios: Sequence[Scenario] = (),
+        overrides: Mapping[str, Any] | None = None,
     ) -> None:
         self.num_workers = num_workers or default_workers()
         if self.num_workers < 1 or envs_per_worker < 1:
@@ -164,7 +166,7 @@ class ParallelCollector:
         self.num_envs = self.num_workers * envs_per_worker
         picked = scenario_per_env([(env_id, config or {}), *extra_scenarios], self.num_envs)
         self.scenarios = [name for name, _ in picked]  # the scenario id of every env
-        members = [partial(make_env, name, dict(cfg)) for name, cfg in picked]
+        members = [partial(make_env, name, {**cfg, **(overrides or {})}) for name, cfg in picked]
         groups = [
             partial(EnvGroup, members[w * envs_per_worker : (w + 1) * envs_per_worker])
             for w in range(self.num_workers)

@@ -159,14 +159,14 @@ class InteractionDataModule(L.LightningDataModule):
     def _collect(self, policy: Policy, frames: int, warmup: bool, expert: bool) -> Rollout | None:
         if frames <= 0:
             return None
-        expert_in_info = {"expert_in_info": expert}
         collector = ParallelCollector(
             self.env_id,
-            {**self.env_config, **expert_in_info},
+            self.env_config,
             self.num_workers,
             self.envs_per_worker,
             seed=self.seed + self._next_id,
-            extra_scenarios=[(n, {**c, **expert_in_info}) for n, c in self.extra_scenarios],
+            extra_scenarios=self.extra_scenarios,
+            overrides={"expert_in_info": expert},
         )
         with collector:
             steps = math.ceil(frames / collector.num_envs)
