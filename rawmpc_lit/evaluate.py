@@ -58,6 +58,7 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
     store = ResultStore(cfg.results)
     agent = runner.build_agent(cfg, run_dir, cfg.eval.first_seed)  # fails early on a bad run
     with_events = getattr(agent, "world_model", None) is not None
+    store.mark_evaluated(cfg.run_id, runner.config_hash(cfg))
     todo = runner.tasks(cfg, store, with_events)
     log.info("%s: %d tasks to run (%s)", cfg.run_id, len(todo), cfg.results)
     results = runner.execute(cfg, run_dir, todo, cfg.eval.workers)

@@ -132,8 +132,9 @@ def verdict(intervals: list[tuple[float, float, float]], lower_is_better: bool =
 
 
 def load_runs(store: ResultStore, name: str) -> dict[str, dict[int, pd.DataFrame]]:
-    """Row -> seed -> that run's results (run ids ``<ablation>/<row>/seed<k>``)."""
-    frame = store.frame()
+    """Row -> seed -> that run's results (run ids ``<ablation>/<row>/seed<k>``), each of the
+    configuration it was last evaluated with (``ResultStore.current_frame``)."""
+    frame = store.current_frame()
     frame = frame[frame.run_id.str.startswith(f"{name}/")]
     runs: dict[str, dict[int, pd.DataFrame]] = {}
     for run_id, run in frame.groupby("run_id"):

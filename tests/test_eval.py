@@ -95,6 +95,25 @@ def test_store_files_a_route_all_or_nothing_and_never_twice(tmp_path) -> None:
     assert set(store.frame(route_seed=[10_000]).metric) == {"driving_score", "success"}
 
 
+def test_the_current_frame_holds_each_run_as_it_was_last_evaluated(tmp_path) -> None:
+    store = ResultStore(tmp_path / "r.sqlite")
+    file = lambda run, config, ds: store.add(  # noqa: E731
+        RouteKey(run, "rawmpc", config, "highway", 10_000), {"driving_score": ds}
+    )
+    file("a/seed0", "old", 10.0)
+    file("a/seed0", "new", 20.0)
+    file("b/seed0", "new", 30.0)
+    file("b/seed0", "old", 40.0)
+    current = lambda: store.current_frame().set_index("run_id").value.to_dict()  # noqa: E731
+    assert current() == {"a/seed0": 20.0, "b/seed0": 40.0}  # unlogged: the last filed row's
+    store.mark_evaluated("a/seed0", "old")  # a rerun of the old command, all of it cached
+    store.mark_evaluated("b/seed0", "new")
+    assert current() == {"a/seed0": 10.0, "b/seed0": 30.0}
+    store.mark_evaluated("a/seed0", "unfiled")  # evaluated since, nothing filed yet
+    assert current() == {"b/seed0": 30.0}
+    assert len(store.frame()) == 4  # nothing is dropped from the store itself
+
+
 def test_table_has_a_row_per_config_of_an_agent(tmp_path) -> None:
     store = ResultStore(tmp_path / "r.sqlite")
     for config, scores in (("aaaaaaaaaa11", (80.0, 60.0)), ("bbbbbbbbbb22", (10.0, 30.0))):

@@ -142,6 +142,17 @@ def test_cells_average_over_seeds_and_pair_differences_by_seed() -> None:
     assert single.n == 3 and single.low < 90 < single.high  # one seed: over its routes
 
 
+def test_a_report_shows_each_run_as_its_last_command_evaluated_it(tmp_path) -> None:
+    store = ResultStore(tmp_path / "r.sqlite")
+    for config, ds in (("lambda30", 50.0), ("lambda90", 20.0)):  # one sweep dir, two commands
+        for seed in (10_000, 10_001):
+            key = RouteKey("quality/rawmpc/seed0", "rawmpc", config, "highway", seed)
+            store.add(key, {"driving_score": ds})
+    store.mark_evaluated("quality/rawmpc/seed0", "lambda30")
+    run = report.load_runs(store, "quality")["rawmpc"][0]
+    assert set(run.config_hash) == {"lambda30"} and list(run.value) == [50.0, 50.0]
+
+
 def test_collision_rate_is_better_lower_in_bold_and_in_verdicts() -> None:
     cfg = sweep_cfg("ablation=quality")
     runs = fake_metric_runs(

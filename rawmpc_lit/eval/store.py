@@ -4,11 +4,17 @@ metric, value) in SQLite.
 Every route's rows go in with one transaction, so a killed evaluation leaves no half route, and
 the primary key makes a repeated insert a no-op, so a resumed one never duplicates a row. Tables
 and figures are always computed from the store, never edited by hand.
+
+A run id may hold results of several configurations (a sweep rerun with other overrides into the
+same directory). The store also logs which configuration each run id was last evaluated with
+(``mark_evaluated``), so that a report shows each run as its last command ran it
+(``current_frame``), never a mixture.
 """
 
 from __future__ import annotations
 
 import sqlite3
+import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +43,14 @@ _INSERT = (
 )
 """A row already filed stays as it is; any other failure aborts the item's transaction."""
 
+_EVALUATIONS = """
+CREATE TABLE IF NOT EXISTS evaluations (
+    run_id TEXT PRIMARY KEY,
+    config_hash TEXT NOT NULL,
+    evaluated_at REAL NOT NULL
+)
+"""
+
 
 @dataclass(frozen=True)
 class RouteKey:
@@ -55,6 +69,7 @@ class ResultStore:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         with self._connect() as db:
             db.execute(_SCHEMA)
+            db.execute(_EVALUATIONS)
 
     def _connect(self) -> sqlite3.Connection:
         return sqlite3.connect(self.path, timeout=60.0)
@@ -84,6 +99,41 @@ class ResultStore:
         finally:
             db.close()
         return {(scenario, int(seed)) for scenario, seed in found}
+
+    def mark_evaluated(self, run_id: str, config_hash: str) -> None:
+        """Log that ``run_id`` is (now) evaluated with the configuration ``config_hash``."""
+        db = self._connect()
+        try:
+            with db:
+                db.execute(
+                    "INSERT OR REPLACE INTO evaluations VALUES (?, ?, ?)",
+                    (run_id, config_hash, time.time()),
+                )
+        finally:
+            db.close()
+
+    def current_frame(self) -> pd.DataFrame:
+        """Every run's rows of the configuration it was last evaluated with; a run that
+        ``mark_evaluated`` never logged (a store from before the log) keeps the configuration of
+        its last filed row."""
+        query = """
+            SELECT r.* FROM results r
+            JOIN (
+                SELECT run_id, COALESCE(
+                    (SELECT e.config_hash FROM evaluations e WHERE e.run_id = last.run_id),
+                    last.config_hash
+                ) AS config_hash
+                FROM (
+                    SELECT run_id, config_hash FROM results
+                    WHERE rowid IN (SELECT MAX(rowid) FROM results GROUP BY run_id)
+                ) AS last
+            ) AS current USING (run_id, config_hash)
+        """
+        db = self._connect()
+        try:
+            return pd.read_sql_query(query, db)
+        finally:
+            db.close()
 
     def frame(self, **where: str | Iterable[str]) -> pd.DataFrame:
         """All rows (optionally only those whose columns equal / lie in the given values)."""
