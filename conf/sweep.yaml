@@ -17,7 +17,7 @@ eval:
   out_dir: ${sweep_dir}/runs/${ablation.row}/seed${seed}/eval
   workers: 1              # the launcher runs jobs in parallel instead
 train:
-  workers: 1
+  workers: 1              # the same envs, stepped by one process: the same stage hashes as a bare python -m rawmpc_lit.train
 report:
   out_dir: reports
 threads: 1                # torch threads per job (the launcher runs one job per core)

@@ -30,6 +30,7 @@ from omegaconf import DictConfig, OmegaConf
 from rawmpc_lit.agents.interaction import RiskAwareInteraction
 from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.env_configs import env_node
+from rawmpc_lit.fingerprint import code_fingerprint
 from rawmpc_lit.hashing import config_hash
 from rawmpc_lit.lit.interaction_data import InteractionDataModule, OnlineCollection
 from rawmpc_lit.lit.proposer_data import ProposerDataModule
@@ -67,6 +68,7 @@ def data_module(cfg: DictConfig) -> InteractionDataModule:
         steps_per_epoch=t.steps_per_epoch,
         batch_size=t.batch_size,
         capacity=t.capacity,
+        num_envs=t.envs,
         num_workers=t.workers,
         seed=cfg.seed,
         extra_scenarios=extra_scenarios(cfg),
@@ -214,9 +216,14 @@ def stage_name(path: str) -> str:
     return path.rsplit(".", 1)[-1]
 
 
+UNHASHED_KEYS = ("train.workers",)
+"""Settings that say how fast a stage runs, never what it makes."""
+
+
 def stage_dirs(cfg: DictConfig) -> list[tuple[str, Stage, Path]]:
     """Each stage of ``cfg.agent.stages`` with its cache directory
-    ``cache_dir/<stage>/<hash of its config keys and of the stages before it>``."""
+    ``cache_dir/<stage>/<hash>``: the hash of its config keys (less ``UNHASHED_KEYS``), of its
+    code (the ``code_fingerprint`` of the stage's module) and of the stages before it."""
     chain, out = "", []
     for path in cfg.agent.stages:
         fn = hydra.utils.get_method(path)
@@ -226,7 +233,11 @@ def stage_dirs(cfg: DictConfig) -> list[tuple[str, Stage, Path]]:
                 f"{path} is not a training stage (declare it with rawmpc_lit.stages.stage)"
             )
         values = {key: resolved(cfg, key) for key in keys}
-        chain = config_hash({"stage": path, "config": values, "after": chain})
+        chain = config_hash(
+            {"stage": path, "config": values, "after": chain},
+            drop=tuple(f"config.{key}" for key in UNHASHED_KEYS),
+            code=code_fingerprint((fn.__module__,)),
+        )
         out.append((stage_name(path), fn, Path(cfg.cache_dir) / stage_name(path) / chain))
     return out
 

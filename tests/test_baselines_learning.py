@@ -96,7 +96,7 @@ def test_ppo_trains_at_smoke_scale_on_the_budget_and_drives(tmp_path) -> None:
 
 
 def test_bc_regresses_the_expert_actions() -> None:
-    data = collect_expert_frames("rawmpc/highway-v0", {"vehicles_count": 6}, 48, 1, seed=0)
+    data = collect_expert_frames("rawmpc/highway-v0", {"vehicles_count": 6}, 48, 2, 1, seed=0)
     assert data["bev"].shape == (48, *BEV_SHAPE) and data["expert"].shape == (48, 3)
     bev, ego = torch.from_numpy(data["bev"]).float(), torch.from_numpy(data["ego"])
     labels = torch.from_numpy(data["expert"])
@@ -127,7 +127,7 @@ def test_bc_regresses_the_expert_actions() -> None:
 
 def test_bc_collects_the_expert_in_every_training_scenario() -> None:
     zone = ("rawmpc/construction-zone-v0", {})
-    data = collect_expert_frames("rawmpc/highway-v0", {}, 60, 1, seed=0, extra_scenarios=[zone])
+    data = collect_expert_frames("rawmpc/highway-v0", {}, 60, 2, 1, seed=0, extra_scenarios=[zone])
     # One worker steps a highway env and a construction-zone one in turn: frames alternate.
     barriers = data["bev"][:, BEV_CHANNELS.index("obstacles")].any(axis=(1, 2))
     assert not barriers[0::2].any() and barriers[1::2].any()
@@ -142,7 +142,7 @@ def test_ppo_steps_every_training_scenario(tmp_path) -> None:
         envs.close()
     assert ids == ["rawmpc/highway-v0", "rawmpc/construction-zone-v0"]
     with pytest.raises(ValueError, match="2 scenarios need at least as many envs, got 1"):
-        training_envs(smoke_cfg(tmp_path, "ppo", *mixed))
+        training_envs(smoke_cfg(tmp_path, "ppo", "train.envs=1", *mixed))
 
 
 def test_noisy_expert_executes_noise_but_labels_the_clean_action() -> None:

@@ -12,6 +12,7 @@ from rawmpc_lit.env.collector import (
     constant_policy,
     expert_policy,
     scenario_per_env,
+    worker_layout,
 )
 from rawmpc_lit.env.raster import OBSTACLE
 
@@ -60,6 +61,30 @@ def test_scenarios_are_dealt_to_the_envs_in_turn() -> None:
     assert scenario_per_env([a, b, c], 4) == [a, b, c, a]
     with pytest.raises(ValueError, match="3 scenarios need at least as many envs, got 2"):
         scenario_per_env([a, b, c], 2)
+
+
+def test_the_envs_are_shared_out_evenly_among_at_most_the_workers_asked_for() -> None:
+    assert worker_layout(2, 2) == (2, 1)
+    assert worker_layout(2, 1) == (1, 2)
+    assert worker_layout(4, 3) == (2, 2)  # 3 workers cannot share 4 envs evenly
+    assert worker_layout(6, 4) == (3, 2)
+    assert worker_layout(3, 8) == (3, 1)  # never more workers than envs
+    for bad in ((0, 1), (2, -1)):
+        with pytest.raises(ValueError, match=">= 1"):
+            worker_layout(*bad)
+
+
+def test_the_workers_change_how_fast_envs_step_not_what_they_collect() -> None:
+    config = {"expert_in_info": True, "vehicles_count": 8}
+    rollouts = []
+    for workers, per_worker in ((1, 4), (2, 2)):
+        with ParallelCollector("rawmpc/highway-v0", config, workers, per_worker, seed=5) as c:
+            rollouts.append(c.collect(expert_policy, 8))
+    one, two = rollouts
+    for key in ("bev", "ego"):
+        np.testing.assert_array_equal(one.obs[key], two.obs[key])
+    np.testing.assert_array_equal(one.actions, two.actions)
+    np.testing.assert_array_equal(one.events, two.events)
 
 
 def test_extra_scenarios_alternate_over_the_batch() -> None:

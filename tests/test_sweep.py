@@ -74,6 +74,19 @@ def test_results_are_filed_by_what_a_row_runs_not_by_how_its_table_reads() -> No
     assert row_hash("rawmpc", "planner.horizon=5") != plain
 
 
+def test_results_are_filed_anew_when_the_code_behind_them_changes(monkeypatch) -> None:
+    from rawmpc_lit.eval import runner
+
+    cfg = sweep_cfg("ablation=quality")
+    base = config_hash(cfg)
+    fingerprinted: list[tuple[str, ...]] = []
+    monkeypatch.setattr(
+        runner, "code_fingerprint", lambda modules: fingerprinted.append(modules) or "edited"
+    )
+    assert config_hash(cfg) != base
+    assert {"rawmpc_lit.evaluate", cfg.agent.build, *cfg.agent.stages} == set(fingerprinted[0])
+
+
 @pytest.mark.parametrize("name", ABLATIONS)
 def test_every_spec_names_real_rows_and_metrics(name) -> None:
     a = sweep_cfg(f"ablation={name}").ablation

@@ -136,6 +136,11 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
 
     base = dirs()
     assert dirs("planner.action_selection=false") == base  # evaluation-only: shares training
+    assert dirs("train.workers=2") == base  # how fast the envs step, not what they collect
+    assert dirs("train.envs=4")["world_model_stage"] != base["world_model_stage"]
+    ppo = dirs("agent=ppo")
+    assert dirs("agent=ppo", "train.workers=2") == ppo
+    assert dirs("agent=ppo", "train.envs=1") != ppo
     supervision = dirs("proposer.supervision=expert")
     assert supervision["world_model_stage"] == base["world_model_stage"]
     assert supervision["proposer_stage"] != base["proposer_stage"]
@@ -149,6 +154,24 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     assert plain_raster["world_model_stage"] != base["world_model_stage"]
     mixed = dirs("train.extra_scenarios=[construction_zone]")
     assert mixed["world_model_stage"] != base["world_model_stage"]
+
+
+def test_a_change_of_a_stages_code_retrains_it_and_the_stages_after_it(
+    tmp_path, monkeypatch
+) -> None:
+    from rawmpc_lit import train
+
+    def dirs() -> dict[str, Path]:
+        return {name: d for name, _, d in train.stage_dirs(smoke_cfg(tmp_path / "run"))}
+
+    base = dirs()
+    real = train.code_fingerprint
+    monkeypatch.setattr(
+        train, "code_fingerprint", lambda modules: real(modules) + "+an edit of train.py"
+    )
+    edited = dirs()
+    assert edited["world_model_stage"] != base["world_model_stage"]
+    assert edited["proposer_stage"] != base["proposer_stage"]
 
 
 def test_extra_scenarios_are_seen_through_the_envs_sensor_and_weather(tmp_path) -> None:

@@ -1,6 +1,6 @@
 # @package _global_
 # RL baseline (Table 1 "RL"): stable-baselines3 PPO on the BEV + ego input and the scenario's
-# reward, for (at most) train.budget environment frames over train.workers envs.
+# reward, for (at most) train.budget environment frames over train.envs envs.
 agent:
   name: ppo
   stages:

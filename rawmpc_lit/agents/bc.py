@@ -35,7 +35,7 @@ from torch import nn
 from torch.utils.data import DataLoader, RandomSampler, TensorDataset
 
 from rawmpc_lit.env.action import ACTION_HIGH, ACTION_LOW
-from rawmpc_lit.env.collector import ParallelCollector, Policy, Scenario
+from rawmpc_lit.env.collector import ParallelCollector, Policy, Scenario, worker_layout
 from rawmpc_lit.env.raster import DEFAULT_SENSOR
 from rawmpc_lit.models.encoders import EGO_FEATURES, ego_features
 from rawmpc_lit.stages import stage
@@ -142,6 +142,7 @@ def collect_expert_frames(
     env_id: str,
     config: Mapping[str, Any],
     frames: int,
+    num_envs: int = 2,
     num_workers: int | None = None,
     noise_steer: float = 0.0,
     noise_throttle: float = 0.0,
@@ -150,14 +151,17 @@ def collect_expert_frames(
 ) -> dict[str, np.ndarray]:
     """``bev`` (float16), ``ego`` and ``expert`` (the clean labels) of at least ``frames`` frames
     (rounded up to whole vector steps, as RaWMPC's collection is) driven by ``noisy_expert``, in
-    ``env_id``'s scenario and the ``extra_scenarios`` (``ParallelCollector``)."""
+    ``env_id``'s scenario and the ``extra_scenarios`` (``ParallelCollector``), on ``num_envs``
+    envs stepped by at most ``num_workers`` processes (``worker_layout``)."""
     labels: list[np.ndarray] = []
     policy = noisy_expert(noise_steer, noise_throttle, np.random.default_rng(seed), labels)
     bev, ego = [], []
+    workers, envs_per_worker = worker_layout(num_envs, num_workers)
     collector = ParallelCollector(
         env_id,
         config,
-        num_workers=num_workers,
+        num_workers=workers,
+        envs_per_worker=envs_per_worker,
         seed=seed,
         extra_scenarios=extra_scenarios,
         overrides={"expert_in_info": True},
@@ -194,6 +198,7 @@ def train_bc(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         env["id"],
         env["config"],
         t.budget,
+        t.envs,
         t.workers,
         a.noise_steer,
         a.noise_throttle,

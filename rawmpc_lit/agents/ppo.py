@@ -10,9 +10,10 @@ treat a float (C, 64, 64) box as an image and would flatten it into its MLP. ``n
 is off (the BEV is already scaled: [0, 1], its velocity channels [-1, 1]).
 
 The sample budget is RaWMPC's: at most ``cfg.train.budget`` environment frames, spent in whole
-rollouts of ``n_steps`` steps on each of the ``cfg.train.workers`` envs (``n_steps`` is the
+rollouts of ``n_steps`` steps on each of the ``cfg.train.envs`` envs (``n_steps`` is the
 config's, shrunk so that the budget splits into equal rollouts; see ``rollout_sizes``). With
-more than one worker the envs step in ``SubprocVecEnv`` processes, started by SB3's forkserver:
+``cfg.train.workers`` above 1 (null: one per core) the envs step in ``SubprocVecEnv`` processes
+(one per env, SB3's), started by SB3's forkserver:
 a script that calls ``train_ppo`` needs the ``if __name__ == "__main__":`` guard
 (``python -m rawmpc_lit.train`` has it).
 
@@ -125,13 +126,15 @@ def sb3_device(accelerator: str) -> str:
 
 
 def training_envs(cfg: DictConfig) -> VecEnv:
-    """``train.workers`` envs (one per core by default) of ``cfg.env``'s scenario and
-    ``train.extra_scenarios``: env ``i`` drives scenario ``i mod 1+len``, as RaWMPC's collection
-    does."""
+    """``train.envs`` envs of ``cfg.env``'s scenario and ``train.extra_scenarios``: env ``i``
+    drives scenario ``i mod 1+len``, as RaWMPC's collection does. Each in its own process unless
+    ``train.workers`` is 1 (the processes never change the data: env ``i`` is seeded
+    ``seed + i``)."""
     env = OmegaConf.to_container(cfg.env, resolve=True)
-    n_envs = cfg.train.workers or default_workers()
+    n_envs = cfg.train.envs
     picked = scenario_per_env([(env["id"], env["config"]), *extra_scenarios(cfg)], n_envs)
-    vec_env_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
+    parallel = n_envs > 1 and (cfg.train.workers or default_workers()) > 1
+    vec_env_cls = SubprocVecEnv if parallel else DummyVecEnv
     vec_env = vec_env_cls(
         [
             partial(monitored_policy_env, name, config, cfg.seed + i)
@@ -142,11 +145,11 @@ def training_envs(cfg: DictConfig) -> VecEnv:
     return vec_env
 
 
-@stage("env", "train.budget", "train.workers", "train.extra_scenarios", "agent", "trainer", "seed")
+@stage("env", "train.budget", "train.envs", "train.extra_scenarios", "agent", "trainer", "seed")
 def train_ppo(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """PPO on ``training_envs`` for (at most) ``cfg.train.budget`` frames."""
     a = cfg.agent
-    n_envs = cfg.train.workers or default_workers()
+    n_envs = cfg.train.envs
     n_steps, total = rollout_sizes(cfg.train.budget, a.n_steps, n_envs)
     vec_env = training_envs(cfg)
     model = PPO(

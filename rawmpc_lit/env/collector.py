@@ -62,6 +62,20 @@ def scenario_per_env(scenarios: Sequence[Scenario], num_envs: int) -> list[Scena
     return [scenarios[i % len(scenarios)] for i in range(num_envs)]
 
 
+def worker_layout(num_envs: int, max_workers: int | None = None) -> tuple[int, int]:
+    """``(workers, envs_per_worker)`` that step ``num_envs`` envs: the most workers, at most
+    ``max_workers`` (default: one per core), that share them out evenly. Env ``i`` is seeded
+    ``seed + i`` whatever the layout, so the layout changes how fast a collection runs, never what
+    it collects."""
+    if num_envs < 1:
+        raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+    cap = max_workers or default_workers()
+    if cap < 1:
+        raise ValueError(f"max_workers must be >= 1, got {max_workers}")
+    workers = max(w for w in range(1, min(cap, num_envs) + 1) if num_envs % w == 0)
+    return workers, num_envs // workers
+
+
 class EnvGroup(gym.Env):
     """Several scenarios stepped in turn in one process; each resets itself when its episode ends.
 

@@ -37,6 +37,7 @@ from rawmpc_lit.env_configs import env_node
 from rawmpc_lit.eval import events, pdms
 from rawmpc_lit.eval.routes import drive_route, route_metrics
 from rawmpc_lit.eval.store import ResultStore, RouteKey
+from rawmpc_lit.fingerprint import code_fingerprint
 
 DONE_METRIC = {"route": "driving_score", "pdms": "pdms", "events": "kept"}
 UNHASHED_KEYS = (
@@ -44,6 +45,7 @@ UNHASHED_KEYS = (
     "eval.pdms.routes",
     "eval.events.episodes",
     "eval.workers",
+    "train.workers",
     "eval.trajectories",
     "eval.out_dir",
     "results",
@@ -66,9 +68,16 @@ class Task:
     """``pdms`` only: the oracle's progress from the same state, if already known."""
 
 
+EVALUATION_MODULE = "rawmpc_lit.evaluate"
+
+
 def config_hash(cfg: DictConfig | Mapping, drop: tuple[str, ...] = UNHASHED_KEYS) -> str:
-    """The hash an evaluation's results are filed under (see ``UNHASHED_KEYS``)."""
-    return hashing.config_hash(cfg, drop)
+    """The hash an evaluation's results are filed under: its config (see ``UNHASHED_KEYS``) and
+    the code that evaluates the agent, builds it and trains it (``code_fingerprint`` of the
+    evaluation, of ``agent.build`` and of ``agent.stages``)."""
+    agent = cfg["agent"]
+    code = code_fingerprint((EVALUATION_MODULE, agent["build"], *agent["stages"]))
+    return hashing.config_hash(cfg, drop, code)
 
 
 def scenario_config(cfg: DictConfig, scenario: str) -> dict[str, Any]:
@@ -80,14 +89,14 @@ def scenario_config(cfg: DictConfig, scenario: str) -> dict[str, Any]:
 
 def reference_hash(cfg: DictConfig, scenario: str) -> str:
     """What the oracle's PDMS reference from a logged state depends on."""
-    return config_hash(
+    return hashing.config_hash(
         {
             "env": scenario_config(cfg, scenario),
             "pdms": {k: v for k, v in cfg.eval.pdms.items() if k != "routes"},
             "planner": cfg.planner,
             "history": cfg.model.history,
         },
-        drop=(),
+        code=code_fingerprint((pdms.__name__, OracleAgent.__module__)),
     )
 
 

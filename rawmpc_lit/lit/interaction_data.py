@@ -21,7 +21,14 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, IterableDataset
 
-from rawmpc_lit.env.collector import ParallelCollector, Policy, Rollout, Scenario, expert_policy
+from rawmpc_lit.env.collector import (
+    ParallelCollector,
+    Policy,
+    Rollout,
+    Scenario,
+    expert_policy,
+    worker_layout,
+)
 from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.lit.replay import ReplayBuffer
@@ -110,14 +117,16 @@ class InteractionDataModule(L.LightningDataModule):
         steps_per_epoch: int,
         batch_size: int,
         capacity: int = 10_000,
+        num_envs: int = 2,
         num_workers: int | None = None,
-        envs_per_worker: int = 2,
         seed: int = 0,
         progress: bool = True,
         extra_scenarios: Sequence[Scenario] = (),
     ) -> None:
-        """``extra_scenarios``: ``(env_id, config)`` of other scenarios whose routes the
-        collections mix in beside ``env_id``'s (``ParallelCollector``)."""
+        """``num_envs`` envs collect in lock-step, stepped by at most ``num_workers`` processes
+        (``worker_layout``: the processes never change the data). ``extra_scenarios``:
+        ``(env_id, config)`` of other scenarios whose routes the collections mix in beside
+        ``env_id``'s (``ParallelCollector``)."""
         super().__init__()
         if not 0.0 <= warmup_ratio < 1.0:
             raise ValueError(f"warmup_ratio must be in [0, 1), got {warmup_ratio}")
@@ -127,7 +136,7 @@ class InteractionDataModule(L.LightningDataModule):
         self.history, self.window = history, history + horizon
         self.budget, self.warmup_ratio, self.epochs = budget, warmup_ratio, epochs
         self.steps_per_epoch, self.batch_size = steps_per_epoch, batch_size
-        self.num_workers, self.envs_per_worker = num_workers, envs_per_worker
+        self.num_workers, self.envs_per_worker = worker_layout(num_envs, num_workers)
         self.seed, self.show_progress = seed, progress
         self.extra_scenarios = [(name, dict(config)) for name, config in extra_scenarios]
         self.buffer = ReplayBuffer(
