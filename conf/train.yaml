@@ -30,7 +30,7 @@ train:
   eps1: [1.0, 0.0]      # start, end (linear over the budget)
   eps2: [0.0, 0.3]
   envs: 2               # envs the collection steps in lock-step (env i seeded seed + i)
-  workers: null         # processes that step them (null: one per core; at most envs): how fast, never what is collected, so in no stage's hash
+  workers: null         # processes that step them (null: one per core): RaWMPC's and BC's collection uses at most this many, PPO one per env unless 1; how fast, never what is collected, so in no stage's hash
   extra_scenarios: []   # conf/env names whose routes the collection mixes in beside env's (env i of the batch drives scenario i mod 1+len), seen through env's sensor and weather
   lr: 1.0e-4
   lr_min: 1.0e-5

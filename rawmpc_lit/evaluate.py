@@ -54,17 +54,18 @@ def trained_run(cfg: DictConfig) -> Path | None:
 def evaluate(cfg: DictConfig) -> pd.DataFrame:
     """Run the missing tasks of this evaluation; return its summary (one row)."""
     start = time.perf_counter()
+    key = runner.config_hash(cfg)  # before any training: an edit made meanwhile changes no key
     run_dir = trained_run(cfg)
     store = ResultStore(cfg.results)
     agent = runner.build_agent(cfg, run_dir, cfg.eval.first_seed)  # fails early on a bad run
     with_events = getattr(agent, "world_model", None) is not None
-    store.mark_evaluated(cfg.run_id, runner.config_hash(cfg))
+    store.mark_evaluated(cfg.run_id, key)
     todo = runner.tasks(cfg, store, with_events)
     log.info("%s: %d tasks to run (%s)", cfg.run_id, len(todo), cfg.results)
     results = runner.execute(cfg, run_dir, todo, cfg.eval.workers)
     for task, metrics, reference in tqdm(results, total=len(todo), desc="evaluate"):
         runner.file_result(cfg, store, task, metrics, reference)
-    frame = store.frame(run_id=cfg.run_id, config_hash=runner.config_hash(cfg))
+    frame = store.frame(run_id=cfg.run_id, config_hash=key)
     summary = table.summarize(frame)
     out_dir = Path(cfg.eval.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import ast
 import hashlib
+import importlib.util
 import re
 from collections.abc import Iterable, Iterator
 from functools import cache
@@ -33,6 +34,13 @@ def module_path(name: str, root: Path = SOURCE_ROOT) -> Path | None:
     return None
 
 
+def _source(name: str, root: Path) -> Path:
+    path = module_path(name, root)
+    if path is None:
+        raise ModuleNotFoundError(f"no source of {name} under {root}")
+    return path
+
+
 def _longest_module(dotted: str, root: Path) -> str | None:
     """The longest prefix of ``dotted`` (``a.b.c`` or ``a.b:c``) that is a module."""
     parts = dotted.replace(":", ".").split(".")
@@ -43,14 +51,16 @@ def _longest_module(dotted: str, root: Path) -> str | None:
     return None
 
 
-def _referenced(tree: ast.AST) -> Iterator[str]:
-    """The dotted names ``tree`` imports (absolutely) or names in a string constant."""
+def _referenced(tree: ast.AST, package: str) -> Iterator[str]:
+    """The dotted names ``tree`` (a module of ``package``, the package it lies in) imports or
+    names in a string constant."""
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             yield from (alias.name for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            yield node.module
-            yield from (f"{node.module}.{alias.name}" for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = importlib.util.resolve_name("." * node.level + (node.module or ""), package)
+            yield base
+            yield from (f"{base}.{alias.name}" for alias in node.names)
         elif (
             isinstance(node, ast.Constant)
             and isinstance(node.value, str)
@@ -88,10 +98,11 @@ def closure(modules: Iterable[str], root: Path = SOURCE_ROOT, package: str = PAC
         if name is None or name in seen:
             continue
         seen.add(name)
+        path = _source(name, root)
         parts = name.split(".")
         todo.extend(".".join(parts[:end]) for end in range(1, len(parts)))
-        tree = ast.parse(module_path(name, root).read_text())  # type: ignore[union-attr]
-        todo.extend(_referenced(tree))
+        parent = name if path.name == "__init__.py" else ".".join(parts[:-1])
+        todo.extend(_referenced(ast.parse(path.read_bytes()), parent))
     return sorted(seen)
 
 
@@ -99,10 +110,12 @@ def closure(modules: Iterable[str], root: Path = SOURCE_ROOT, package: str = PAC
 def code_fingerprint(
     modules: tuple[str, ...], root: Path = SOURCE_ROOT, package: str = PACKAGE
 ) -> str:
-    """12 hex digits of the code of ``modules``' closure (see the module docstring). Computed
-    once per process: the code a process runs is the code it imported."""
+    """12 hex digits of the code of ``modules``' closure (see the module docstring). Computed once
+    per process, at its first use: training and evaluation ask for it before they start, so an
+    edit made while they run changes none of their keys. The syntax tree's form is the Python
+    version's, so another interpreter version gives other fingerprints."""
     digest = hashlib.sha1()
     for name in closure(modules, root, package):
-        tree = _without_docstrings(ast.parse(module_path(name, root).read_text()))  # type: ignore[union-attr]
+        tree = _without_docstrings(ast.parse(_source(name, root).read_bytes()))
         digest.update(f"{name}:{ast.dump(tree)}\n".encode())
     return digest.hexdigest()[:12]

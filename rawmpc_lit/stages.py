@@ -15,8 +15,8 @@ Stage = Callable[[DictConfig, Path], dict[str, Any] | None]
 
 
 def stage(*keys: str) -> Callable[[Stage], Stage]:
-    """Declare a training stage and the config keys (dotted) its artifacts depend on: with the
-    stages' before it, they are its cache key."""
+    """Declare a training stage and the config keys (dotted) its artifacts depend on: with its
+    code and the stages before it, they are its cache key (``train.stage_dirs``)."""
 
     def mark(fn: Stage) -> Stage:
         fn.config_keys = keys  # type: ignore[attr-defined]

@@ -2,8 +2,9 @@
 
 An agent config (``conf/agent/``) lists its ``stages``: functions ``fn(cfg, stage_dir) -> dict``
 declared with ``@stage(<config keys>)``, run one after another. Each stage's artifacts are cached
-under ``cache_dir`` by the hash of the config keys it depends on (and of the stages before it), so
-runs that differ only elsewhere (evaluation settings, a later stage) reuse them; see ``run``.
+under ``cache_dir`` by the hash of the config keys it depends on, of its code and of the stages
+before it (``stage_dirs``), so runs that differ only elsewhere (evaluation settings, a later
+stage) reuse them; see ``run``.
 RaWMPC's stages are warm-up -> interactive world-model training (``world_model_stage``: the world
 model's ``checkpoints/`` and ``buffer.npz``, from which a killed stage resumes, then
 ``world_model.ckpt``) and self-evaluation distillation (``proposer_stage``: ``labels.pt``, the

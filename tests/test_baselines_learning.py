@@ -145,6 +145,23 @@ def test_ppo_steps_every_training_scenario(tmp_path) -> None:
         training_envs(smoke_cfg(tmp_path, "ppo", "train.envs=1", *mixed))
 
 
+def test_ppo_envs_step_alike_in_one_process_and_in_one_per_env(tmp_path) -> None:
+    observed = []
+    for workers in (1, 2):
+        envs = training_envs(smoke_cfg(tmp_path, "ppo", f"train.workers={workers}"))
+        try:
+            assert type(envs).__name__ == ("DummyVecEnv" if workers == 1 else "SubprocVecEnv")
+            steps = [envs.reset()]
+            for _ in range(4):
+                steps.append(envs.step(np.tile([[0.1, 0.6, 0.0]], (2, 1)).astype(np.float32))[0])
+            observed.append(steps)
+        finally:
+            envs.close()
+    for one, two in zip(*observed, strict=True):
+        for key in one:
+            np.testing.assert_array_equal(one[key], two[key])
+
+
 def test_noisy_expert_executes_noise_but_labels_the_clean_action() -> None:
     labels: list[np.ndarray] = []
     policy = noisy_expert(0.2, 0.2, np.random.default_rng(0), labels)

@@ -69,7 +69,7 @@ def test_the_envs_are_shared_out_evenly_among_at_most_the_workers_asked_for() ->
     assert worker_layout(4, 3) == (2, 2)  # 3 workers cannot share 4 envs evenly
     assert worker_layout(6, 4) == (3, 2)
     assert worker_layout(3, 8) == (3, 1)  # never more workers than envs
-    for bad in ((0, 1), (2, -1)):
+    for bad in ((0, 1), (2, 0), (2, -1)):
         with pytest.raises(ValueError, match=">= 1"):
             worker_layout(*bad)
 

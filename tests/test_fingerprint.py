@@ -18,7 +18,8 @@ PACKAGE_FILES = {
         "    from pkg import lazy\n"
         '    return model.f() + lazy.g(), "pkg.entry:Scenario", os.sep\n'
     ),
-    "pkg/sub/model.py": "def f():\n    return 1\n",
+    "pkg/sub/model.py": "from . import units\n\ndef f():\n    return 1\n",
+    "pkg/sub/units.py": "METRE = 1.0\n",
     "pkg/lazy.py": "def g():\n    return 2\n",
     "pkg/entry.py": 'class Scenario:\n    speed = 30\n    """[m/s]"""\n',
     "pkg/report.py": "from pkg.sub import model\n",
@@ -48,6 +49,7 @@ def test_the_closure_follows_imports_lazy_imports_and_named_objects(tmp_path) ->
         "pkg.stage",
         "pkg.sub",  # the package above an imported module
         "pkg.sub.model",
+        "pkg.sub.units",  # imported relatively
     ]  # not pkg.report, which nothing imports; not os, outside the package
 
 
@@ -56,22 +58,27 @@ def test_only_a_code_change_in_the_closure_changes_the_fingerprint(tmp_path) -> 
     reworded = write_package(
         tmp_path / "reworded",
         stage=PACKAGE_FILES["pkg/stage.py"].replace("The stage.", "Runs the stage.") + "# note\n",
-        sub__model='"""Now documented."""\n\n\ndef f():  # one\n    """One."""\n    return (1)\n',
+        sub__model=(
+            '"""Now documented."""\nfrom . import units\n\n\ndef f():  # one\n'
+            '    """One."""\n    return (1)\n'
+        ),
         entry='class Scenario:\n    speed = 30\n    """The initial speed [m/s]."""\n',
         report="import pkg.lazy\nx = 1\n",
     )
     assert fingerprint(reworded) == base  # docstrings, comments, layout, a module outside
     for name, text in {
-        "sub__model": "def f():\n    return 2\n",  # a module the stage imports
+        "sub__model": "from . import units\n\ndef f():\n    return 2\n",  # imported by the stage
+        "sub__units": "METRE = 100.0\n",  # imported relatively
         "lazy": "def g():\n    return 3\n",  # one it imports inside a function
         "entry": "class Scenario:\n    speed = 25\n",  # one it names in a string
     }.items():
         assert fingerprint(write_package(tmp_path / name, **{name: text})) != base, name
 
 
-def test_training_code_holds_the_model_and_the_scenarios_but_not_the_reports() -> None:
+def test_training_and_results_code_hold_what_they_compute_with_but_not_the_reports() -> None:
     training = closure(["rawmpc_lit.train"])
     assert {"rawmpc_lit.models.world_model", "rawmpc_lit.env.scenarios"} <= set(training)
     assert not {"rawmpc_lit.report", "rawmpc_lit.eval.table"} & set(training)
-    evaluation = closure(["rawmpc_lit.evaluate"])
-    assert {"rawmpc_lit.train", "rawmpc_lit.eval.routes", "rawmpc_lit.eval.pdms"} <= set(evaluation)
+    results = set(closure(["rawmpc_lit.eval.runner"]))  # what computes an evaluation's results
+    assert {"rawmpc_lit.eval.routes", "rawmpc_lit.eval.pdms", "rawmpc_lit.eval.events"} <= results
+    assert not {"rawmpc_lit.eval.table", "rawmpc_lit.wandb_log", "rawmpc_lit.report"} & results

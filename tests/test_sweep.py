@@ -84,7 +84,7 @@ def test_results_are_filed_anew_when_the_code_behind_them_changes(monkeypatch) -
         runner, "code_fingerprint", lambda modules: fingerprinted.append(modules) or "edited"
     )
     assert config_hash(cfg) != base
-    assert {"rawmpc_lit.evaluate", cfg.agent.build, *cfg.agent.stages} == set(fingerprinted[0])
+    assert {"rawmpc_lit.eval.runner", cfg.agent.build, *cfg.agent.stages} == set(fingerprinted[0])
 
 
 @pytest.mark.parametrize("name", ABLATIONS)

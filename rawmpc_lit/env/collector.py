@@ -69,9 +69,9 @@ def worker_layout(num_envs: int, max_workers: int | None = None) -> tuple[int, i
     it collects."""
     if num_envs < 1:
         raise ValueError(f"num_envs must be >= 1, got {num_envs}")
-    cap = max_workers or default_workers()
-    if cap < 1:
+    if max_workers is not None and max_workers < 1:
         raise ValueError(f"max_workers must be >= 1, got {max_workers}")
+    cap = max_workers or default_workers()
     workers = max(w for w in range(1, min(cap, num_envs) + 1) if num_envs % w == 0)
     return workers, num_envs // workers
 

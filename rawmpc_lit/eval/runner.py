@@ -68,16 +68,15 @@ class Task:
     """``pdms`` only: the oracle's progress from the same state, if already known."""
 
 
-EVALUATION_MODULE = "rawmpc_lit.evaluate"
-
-
 def config_hash(cfg: DictConfig | Mapping, drop: tuple[str, ...] = UNHASHED_KEYS) -> str:
     """The hash an evaluation's results are filed under: its config (see ``UNHASHED_KEYS``) and
-    the code that evaluates the agent, builds it and trains it (``code_fingerprint`` of the
-    evaluation, of ``agent.build`` and of ``agent.stages``)."""
+    the code that computes a task's result: this module's (it runs the tasks) and the agent's
+    builder and training stages (``code_fingerprint``; ``cfg`` needs ``agent.build`` and
+    ``agent.stages``). How the results are tabled or logged is not part of it."""
     agent = cfg["agent"]
-    code = code_fingerprint((EVALUATION_MODULE, agent["build"], *agent["stages"]))
-    return hashing.config_hash(cfg, drop, code)
+    return hashing.config_hash(
+        cfg, drop, code_fingerprint((__name__, agent["build"], *agent["stages"]))
+    )
 
 
 def scenario_config(cfg: DictConfig, scenario: str) -> dict[str, Any]:

@@ -115,7 +115,9 @@ class ResultStore:
     def current_frame(self) -> pd.DataFrame:
         """Every run's rows of the configuration it was last evaluated with; a run that
         ``mark_evaluated`` never logged (a store from before the log) keeps the configuration of
-        its last filed row."""
+        its last filed row (SQLite's insertion order). One configuration per run id, as a
+        sweep's runs have: of a run id filed under several at once (an Optuna trial's
+        scenarios, the PDMS references), only the last one's rows."""
         query = """
             SELECT r.* FROM results r
             JOIN (
