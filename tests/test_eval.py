@@ -18,6 +18,7 @@ from rawmpc_lit.env import SCENARIOS, make_env
 from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.eval import pdms, table
 from rawmpc_lit.eval.figures import to_pixels
+from rawmpc_lit.eval.metrics import wilson
 from rawmpc_lit.eval.routes import RouteTrajectory, drive_route, infractions, onsets, route_metrics
 from rawmpc_lit.eval.runner import scenario_config
 from rawmpc_lit.eval.store import ResultStore, RouteKey
@@ -53,7 +54,7 @@ def test_route_with_a_vehicle_and_a_static_collision_scores_rc_times_both_penalt
     assert m["route_completion"] == pytest.approx(50.0)
     assert m["penalty"] == pytest.approx(0.6 * 0.65)
     assert m["driving_score"] == pytest.approx(50.0 * 0.6 * 0.65)
-    assert m["success"] == 0.0 and m["collision"] == 1.0
+    assert m["success"] == 0.0 and m["collision"] == 1.0 and m["ended_off_road"] == 0.0
     assert m["efficiency"] == pytest.approx(50.0)  # 10 m/s among 20 m/s traffic
 
 
@@ -66,8 +67,12 @@ def test_rule_violations_off_route_distance_and_timeouts() -> None:
     assert off_pct == pytest.approx(20.0)
     m = route_metrics(trajectory(events, 80.0, None), 50.0, 20)
     assert m["penalty"] == pytest.approx(0.7**2 * 0.7 * 0.8)
+    assert m["ended_off_road"] == 0.0  # off the road at the end, but the time limit ended it
     clean = route_metrics(trajectory(np.zeros((11, 4), bool), 100.0, "route_completed"), 50, 20)
     assert clean["success"] == 1.0 and clean["driving_score"] == 100.0
+    assert clean["ended_off_road"] == 0.0
+    left = route_metrics(trajectory(events, 60.0, "off_road"), 50.0, 20)
+    assert left["ended_off_road"] == 1.0 and left["infractions/timeout"] == 0.0
 
 
 def test_idm_route_is_recorded_frame_by_frame() -> None:
@@ -145,6 +150,19 @@ def test_table_command_filters_scenarios_and_shows_the_collision_share(tmp_path,
     assert "| 50.0 [" in rows["quality/rawmpc/seed0"] and "| 100.0 [" in rows["quality/x/seed0"]
     with pytest.raises(SystemExit):
         table.main([*args, "--scenarios", "nowhere"])
+
+
+def test_off_road_column_is_the_share_of_routes_that_ended_off_the_road(tmp_path) -> None:
+    store = ResultStore(tmp_path / "r.sqlite")
+    for seed, ended in enumerate((1.0, 0.0, 0.0, 0.0)):
+        key = RouteKey("run", "rawmpc", "aaaaaaaaaa11", "highway", seed)
+        store.add(key, {"driving_score": 50.0, "ended_off_road": ended})
+    summary = table.summarize(store.frame()).iloc[0]
+    assert summary["OffRoad/mean"] == pytest.approx(25.0)
+    low, high = wilson(1, 4)
+    interval = (summary["OffRoad/low"], summary["OffRoad/high"])
+    assert interval == pytest.approx((100 * low, 100 * high))
+    assert "OffRoad" in table.LOWER_IS_BETTER
 
 
 def test_replayed_traffic_follows_its_log_whatever_the_ego_does() -> None:

@@ -8,7 +8,9 @@ How the suite's events become Bench2Drive infractions (coefficients in ``metrics
   red-light coefficient 0.7 (the leaderboard's traffic-rule class);
 - ``off_road``: the off-route share, the percentage of the distance driven while off the road;
 - the time limit or the stuck rule ending an unfinished route: one scenario timeout, 0.7.
-There are no pedestrians or stop signs in the suite.
+There are no pedestrians or stop signs in the suite. Beside them, ``ended_off_road`` says whether
+the route ended because the ego stayed off the road too long (no Bench2Drive metric: a route cut
+short that way has less time to collide in, which a collision rate alone does not show).
 """
 
 from __future__ import annotations
@@ -138,5 +140,6 @@ def route_metrics(
     for name, count in counts.items():
         out[f"infractions/{name}"] = count
     out["collision"] = float(counts["collision_vehicle"] + counts["collision_static"] > 0)
+    out["ended_off_road"] = float(trajectory.termination == "off_road")
     out["steps"] = len(trajectory.actions)
     return {name: float(value) for name, value in out.items()}

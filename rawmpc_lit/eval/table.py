@@ -30,6 +30,7 @@ COLUMNS: dict[str, tuple[str, float, tuple[float, float]]] = {
     "Comfortness": ("comfortness", 1.0, PERCENT),
     "RC": ("route_completion", 1.0, PERCENT),
     "Collision": ("collision", 100.0, PERCENT),
+    "OffRoad": ("ended_off_road", 100.0, PERCENT),
     "PDMS": ("pdms", 100.0, PERCENT),
     "NC": ("nc", 100.0, PERCENT),
     "DAC": ("dac", 100.0, PERCENT),
@@ -39,12 +40,13 @@ COLUMNS: dict[str, tuple[str, float, tuple[float, float]]] = {
 }
 """Table columns that are a mean over items (routes, PDMS states): the store's metric, the
 scale it is shown at (PDMS and its sub-scores in percent, as the paper prints them) and the
-bounds its interval is clipped to. ``Collision`` is the share of routes with any collision."""
+bounds its interval is clipped to. ``Collision`` is the share of routes with any collision,
+``OffRoad`` the share that ended off the road."""
 
-SHARES = ("SR", "Collision")
+SHARES = ("SR", "Collision", "OffRoad")
 """Columns that are a share of routes (0/1 per route)."""
 
-LOWER_IS_BETTER = frozenset({"Collision"})
+LOWER_IS_BETTER = frozenset({"Collision", "OffRoad"})
 """Columns where a smaller value is the better one (every other column: larger)."""
 
 CONFIG_DIGITS = 8
