@@ -42,3 +42,24 @@ def test_env_config_composes_and_builds(name: str, weather: str) -> None:
 
 def test_config_files_live_where_the_code_looks() -> None:
     assert Path(CONFIG_DIR, "demo.yaml").is_file()
+
+
+def compose_train(*overrides: str):
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        return compose(config_name="train", overrides=list(overrides))
+
+
+def test_highway_scale_planner_is_the_default_with_every_event_weight_tripled() -> None:
+    default = compose_train().planner
+    scaled = compose_train("planner=highway_scale", "planner.horizon=5").planner
+    weights = dict(default.event_weights)
+    assert weights == {
+        "collision_vehicle": 30.0,
+        "collision_static": 30.0,
+        "off_road": 10.0,
+        "rule_violation": 15.0,
+    }
+    assert dict(scaled.event_weights) == {name: 3 * w for name, w in weights.items()}
+    assert scaled.horizon == 5
+    same = [k for k in default if k not in ("event_weights", "horizon")]
+    assert {k: scaled[k] for k in same} == {k: default[k] for k in same}

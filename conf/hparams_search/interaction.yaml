@@ -17,7 +17,7 @@ hparams_search:
     train.tau_bad: {type: float, low: 0.2, high: 4.0, log: true}
     train.k: {type: int, low: 2, high: 10}
     train.eps2: {type: float, low: 0.1, high: 0.6, template: "[0.0,{}]"}
-    planner.event_weights.collision_vehicle: {type: float, low: 30.0, high: 180.0}
+    planner.event_weights.collision_vehicle: {type: float, low: 10.0, high: 60.0}
   validation:             # overrides of every trial's evaluation
     - eval.first_seed=20000
     - eval.pdms.routes=0
