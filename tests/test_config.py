@@ -15,9 +15,9 @@ from rawmpc_lit.paths import CONFIG_DIR
 ENV_CONFIGS = sorted(p.stem for p in (CONFIG_DIR / "env").glob("*.yaml"))
 
 
-def compose_demo(*overrides: str):
+def compose_config(name: str, *overrides: str):
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        return compose(config_name="demo", overrides=list(overrides))
+        return compose(config_name=name, overrides=list(overrides))
 
 
 def test_one_config_per_scenario() -> None:
@@ -30,7 +30,7 @@ def test_one_config_per_scenario() -> None:
 @pytest.mark.parametrize("name", ENV_CONFIGS)
 @pytest.mark.parametrize("weather", ["sunny", "rainy"])
 def test_env_config_composes_and_builds(name: str, weather: str) -> None:
-    cfg = compose_demo(f"env={name}", f"env.weather={weather}")
+    cfg = compose_config("demo", f"env={name}", f"env.weather={weather}")
     env_cfg = OmegaConf.to_container(cfg.env, resolve=True)
     assert env_cfg["config"]["weather"] == weather
     env = make_env_from_cfg(env_cfg)
@@ -44,14 +44,9 @@ def test_config_files_live_where_the_code_looks() -> None:
     assert Path(CONFIG_DIR, "demo.yaml").is_file()
 
 
-def compose_train(*overrides: str):
-    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
-        return compose(config_name="train", overrides=list(overrides))
-
-
 def test_highway_scale_planner_is_the_default_with_every_event_weight_tripled() -> None:
-    default = compose_train().planner
-    scaled = compose_train("planner=highway_scale", "planner.horizon=5").planner
+    default = compose_config("train").planner
+    scaled = compose_config("train", "planner=highway_scale", "planner.horizon=5").planner
     weights = dict(default.event_weights)
     assert weights == {
         "collision_vehicle": 30.0,

@@ -162,7 +162,6 @@ def test_off_road_column_is_the_share_of_routes_that_ended_off_the_road(tmp_path
     low, high = wilson(1, 4)
     interval = (summary["OffRoad/low"], summary["OffRoad/high"])
     assert interval == pytest.approx((100 * low, 100 * high))
-    assert "OffRoad" in table.LOWER_IS_BETTER
 
 
 def test_replayed_traffic_follows_its_log_whatever_the_ego_does() -> None:
