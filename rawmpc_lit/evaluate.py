@@ -60,11 +60,11 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
     agent = runner.build_agent(cfg, run_dir, cfg.eval.first_seed)  # fails early on a bad run
     with_events = getattr(agent, "world_model", None) is not None
     store.mark_evaluated(cfg.run_id, key)
-    todo = runner.tasks(cfg, store, with_events)
+    todo = runner.tasks(cfg, store, with_events, key)
     log.info("%s: %d tasks to run (%s)", cfg.run_id, len(todo), cfg.results)
     results = runner.execute(cfg, run_dir, todo, cfg.eval.workers)
     for task, metrics, reference in tqdm(results, total=len(todo), desc="evaluate"):
-        runner.file_result(cfg, store, task, metrics, reference)
+        runner.file_result(cfg, store, task, metrics, reference, key)
     frame = store.frame(run_id=cfg.run_id, config_hash=key)
     summary = table.summarize(frame)
     out_dir = Path(cfg.eval.out_dir)

@@ -16,7 +16,7 @@ from hydra import compose, initialize_config_dir
 from rawmpc_lit.agents.privileged import IDMAgent
 from rawmpc_lit.env import SCENARIOS, make_env
 from rawmpc_lit.env.raster import RasterSpec
-from rawmpc_lit.eval import pdms, table
+from rawmpc_lit.eval import pdms, runner, table
 from rawmpc_lit.eval.figures import to_pixels
 from rawmpc_lit.eval.metrics import wilson
 from rawmpc_lit.eval.routes import RouteTrajectory, drive_route, infractions, onsets, route_metrics
@@ -222,6 +222,27 @@ def eval_cfg(tmp_path: Path, *overrides: str):
                 *overrides,
             ],
         )
+
+
+def test_a_task_files_its_metrics_under_the_key_and_its_pdms_reference_under_the_oracles(
+    tmp_path,
+) -> None:
+    overrides = ("agent=idm", "eval.scenarios=[highway]", "eval.routes=0", "eval.pdms.routes=2")
+    cfg = eval_cfg(tmp_path, *overrides)
+    store = ResultStore(cfg.results)
+    task = runner.Task("pdms", "highway", 10_000, None)
+    runner.file_result(cfg, store, task, {"pdms": 0.5}, {"reference_progress_m": 42.0}, "k1")
+    filed = store.frame().set_index("run_id")
+    assert filed.loc[cfg.run_id, ["config_hash", "metric", "value"]].tolist() == ["k1", "pdms", 0.5]
+    reference = filed.loc[runner.REFERENCE_RUN]
+    assert reference.config_hash == runner.reference_hash(cfg, "highway")
+    assert (reference.metric, reference.value) == ("reference_progress_m", 42.0)
+    # Under its key the task is done; under another it is not, and the reference is reused.
+    assert runner.tasks(cfg, store, False, "k1") == [runner.Task("pdms", "highway", 10_001, None)]
+    assert runner.tasks(cfg, store, False, "k2") == [
+        runner.Task("pdms", "highway", 10_000, 42.0),
+        runner.Task("pdms", "highway", 10_001, None),
+    ]
 
 
 @pytest.mark.slow

@@ -99,9 +99,9 @@ def reference_hash(cfg: DictConfig, scenario: str) -> str:
     )
 
 
-def tasks(cfg: DictConfig, store: ResultStore, with_events: bool) -> list[Task]:
-    """The tasks of this evaluation that the store does not hold yet."""
-    key = config_hash(cfg)
+def tasks(cfg: DictConfig, store: ResultStore, with_events: bool, key: str) -> list[Task]:
+    """The tasks of this evaluation (filed under ``key``, its ``config_hash``) that the store
+    does not hold yet."""
     todo: list[Task] = []
     counts = {"route": cfg.eval.routes, "pdms": cfg.eval.pdms.routes}
     counts["events"] = cfg.eval.events.episodes if with_events else 0
@@ -221,13 +221,13 @@ def file_result(
     task: Task,
     result: dict[str, float],
     reference: dict[str, float] | None,
+    key: str,
 ) -> None:
-    """Store one task's metrics (and the PDMS reference it computed) atomically."""
+    """Store one task's metrics under ``key`` (the evaluation's ``config_hash``), and the PDMS
+    reference it computed, atomically."""
     if reference is not None:
-        key = RouteKey(
+        reference_key = RouteKey(
             REFERENCE_RUN, "oracle", reference_hash(cfg, task.scenario), task.scenario, task.seed
         )
-        store.add(key, reference)
-    store.add(
-        RouteKey(cfg.run_id, cfg.agent.name, config_hash(cfg), task.scenario, task.seed), result
-    )
+        store.add(reference_key, reference)
+    store.add(RouteKey(cfg.run_id, cfg.agent.name, key, task.scenario, task.seed), result)
