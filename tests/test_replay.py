@@ -140,3 +140,60 @@ def test_full_windows_are_unmasked() -> None:
     assert buffer.sample(20, 6, np.random.default_rng(0))["mask"].all()
     with pytest.raises(ValueError, match="padded_history"):
         buffer.sample(2, 6, np.random.default_rng(0), padded_history=7)
+
+
+def collision_buffer() -> ReplayBuffer:
+    """Episode 0: 8 frames, a vehicle collision on the way into its last (step 7); episode 1:
+    8 frames, off the road at every step (no collision); episode 2: 8 frames, a static collision
+    on the way into step 3 (a collision an episode ends with never sits mid-way; here it does, to
+    check that history frames are not counted)."""
+    buffer = ReplayBuffer(capacity=100)
+    for episode_id, (column, step) in enumerate([(0, 7), (None, None), (1, 3)]):
+        episode = frames(episode_id, 0, 8)
+        episode["events"][:] = 0.0
+        if column is None:
+            episode["events"][:, 2] = 1.0
+        else:
+            episode["events"][step, column] = 1.0
+        buffer.add(episode_id, episode)
+    return buffer
+
+
+def test_collision_ahead_counts_only_a_windows_own_future_frames() -> None:
+    buffer = collision_buffer()
+    length, lead = 6, 3  # anchor at position 2, future positions 3..5 (1..3 steps ahead)
+    anchors, before, after = buffer._anchors(length, lead, warmup_only=False)
+    ahead = buffer.collision_ahead(anchors, before, after, lead, length)
+    episode, step = buffer.episode[anchors], buffer.step[anchors]
+    wanted = ((episode == 0) & (step >= 4)) | ((episode == 2) & (step >= 0) & (step <= 2))
+    np.testing.assert_array_equal(ahead, wanted)
+
+
+def test_a_share_of_each_batch_has_a_collision_ahead() -> None:
+    buffer = collision_buffer()
+    length, lead = 6, 3
+    anchors, before, after = buffer._anchors(length, lead, warmup_only=False)
+    risky_share = buffer.collision_ahead(anchors, before, after, lead, length).mean()  # 6 of 21
+    batch, batches = 10, 400
+    rng, focused = np.random.default_rng(0), []
+    for _ in range(batches):
+        windows = buffer.sample(batch, length, rng, padded_history=lead, collision_share=0.4)
+        events = windows["events"].numpy()[:, lead:, :2].max(-1) > 0.5
+        focused.append(events.any(axis=1))
+    focused = np.array(focused)
+    assert focused[:, :4].all(), "round(0.4 * 10) windows of each batch have a collision ahead"
+    # The other 6 are uniform over all windows: their share with a collision ahead is the
+    # buffer's (2400 draws: the binomial standard error is under 0.01; 5 of them allowed).
+    assert abs(focused[:, 4:].mean() - risky_share) < 0.05
+
+
+def test_without_a_collision_in_the_buffer_a_collision_share_draws_uniformly() -> None:
+    buffer = ReplayBuffer(capacity=100)
+    episode = frames(0, 0, 8)
+    episode["events"][:] = 0.0
+    buffer.add(0, episode)
+    plain = buffer.sample(16, 6, np.random.default_rng(3), padded_history=3)
+    shared = buffer.sample(16, 6, np.random.default_rng(3), padded_history=3, collision_share=0.5)
+    np.testing.assert_array_equal(shared["ego"].numpy(), plain["ego"].numpy())
+    with pytest.raises(ValueError, match="collision_share"):
+        buffer.sample(2, 6, np.random.default_rng(0), collision_share=1.5)

@@ -120,6 +120,15 @@ def test_event_balance_is_a_training_switch(tmp_path) -> None:
     assert not plain.hparams.event_balance and plain.event_pos_weight() is None  # the paper's BCE
 
 
+def test_the_collision_window_share_reaches_the_training_batches(tmp_path) -> None:
+    data = data_module(smoke_cfg(tmp_path / "run"))
+    assert data.collision_window_share == 0.0  # the default: uniform batches
+    shared = data_module(smoke_cfg(tmp_path / "run", "train.collision_window_share=0.25"))
+    assert shared.train_dataloader().dataset.collision_share == 0.25
+    with pytest.raises(ValueError, match="collision_window_share must be in"):
+        data_module(smoke_cfg(tmp_path / "run", "train.collision_window_share=-0.1"))
+
+
 def test_the_world_model_reads_as_many_channels_as_the_env_draws(tmp_path) -> None:
     assert world_model_module(smoke_cfg(tmp_path / "run")).model.cfg.bev_channels == 7
     plain = smoke_cfg(tmp_path / "run", "env.config.observation.velocity_channels=false")
