@@ -80,6 +80,7 @@ def evaluate(cfg: DictConfig) -> pd.DataFrame:
 
 @hydra.main(config_path=str(CONFIG_DIR), config_name="evaluate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
+    train.set_threads(cfg)
     evaluate(cfg)
 
 

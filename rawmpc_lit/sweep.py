@@ -18,7 +18,6 @@ from collections.abc import Sequence
 from typing import Any
 
 import hydra
-import torch
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
@@ -27,6 +26,7 @@ from omegaconf import DictConfig
 
 from rawmpc_lit.evaluate import evaluate
 from rawmpc_lit.paths import CONFIG_DIR
+from rawmpc_lit.train import set_threads
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +52,7 @@ def compose_sweep(overrides: list[str]) -> DictConfig:
 def job(cfg: DictConfig, overrides: list[str]) -> float:
     """Train and evaluate one row x seed (``row_overrides`` with the command's); returns its mean
     driving score."""
-    torch.set_num_threads(cfg.threads)
+    set_threads(cfg)
     row_cfg = compose_sweep(row_overrides(cfg, cfg.ablation.row, overrides))
     summary = evaluate(row_cfg)
     return float(summary.iloc[0].get("DS/mean", float("nan")))

@@ -25,6 +25,7 @@ from typing import Any
 
 import hydra
 import lightning as L
+import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
@@ -317,8 +318,18 @@ def run(cfg: DictConfig) -> Path:
     return run_dir
 
 
+def set_threads(cfg: DictConfig) -> None:
+    """Limit torch to ``cfg.threads`` threads (``null``: torch's default, one per core). Runs side
+    by side need it: each one's thread pool spinning on every core slows all of them many-fold."""
+    if cfg.threads is not None:
+        if cfg.threads < 1:
+            raise ValueError(f"threads must be >= 1 or null, got {cfg.threads}")
+        torch.set_num_threads(cfg.threads)
+
+
 @hydra.main(config_path=str(CONFIG_DIR), config_name="train", version_base="1.3")
 def main(cfg: DictConfig) -> None:
+    set_threads(cfg)
     run(cfg)
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 from helpers import kill_when
 from hydra import compose, initialize_config_dir
 
@@ -19,7 +20,7 @@ from rawmpc_lit.env.raster import OBSTACLE
 from rawmpc_lit.eval import selection
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
-from rawmpc_lit.train import data_module, extra_scenarios, run, world_model_module
+from rawmpc_lit.train import data_module, extra_scenarios, run, set_threads, world_model_module
 
 
 def smoke_cfg(run_dir: Path, *overrides: str):
@@ -127,6 +128,20 @@ def test_the_collision_window_share_reaches_the_training_batches(tmp_path) -> No
     assert shared.train_dataloader().dataset.collision_share == 0.25
     with pytest.raises(ValueError, match="collision_window_share must be in"):
         data_module(smoke_cfg(tmp_path / "run", "train.collision_window_share=-0.1"))
+
+
+def test_threads_limit_torch_and_null_leaves_its_default(tmp_path) -> None:
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        set_threads(smoke_cfg(tmp_path / "run"))  # the default: null
+        assert torch.get_num_threads() == 2
+        set_threads(smoke_cfg(tmp_path / "run", "threads=1"))
+        assert torch.get_num_threads() == 1
+        with pytest.raises(ValueError, match="threads must be >= 1"):
+            set_threads(smoke_cfg(tmp_path / "run", "threads=0"))
+    finally:
+        torch.set_num_threads(before)
 
 
 def test_the_world_model_reads_as_many_channels_as_the_env_draws(tmp_path) -> None:
