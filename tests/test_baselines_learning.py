@@ -145,6 +145,17 @@ def test_ppo_steps_every_training_scenario(tmp_path) -> None:
         training_envs(smoke_cfg(tmp_path, "ppo", "train.envs=1", *mixed))
 
 
+def test_ppo_rewards_weigh_events_by_the_planners_lambdas(tmp_path) -> None:
+    for planner, collision in (("default", 30.0), ("highway_scale", 90.0)):
+        envs = training_envs(smoke_cfg(tmp_path, "ppo", f"planner={planner}"))
+        try:
+            weights = [env.unwrapped.config["event_weights"] for env in envs.envs]
+        finally:
+            envs.close()
+        assert [w["collision_vehicle"] for w in weights] == [collision, collision]
+        assert weights[0]["off_road"] == collision / 3
+
+
 def test_ppo_envs_step_alike_in_one_process_and_in_one_per_env(tmp_path) -> None:
     observed = []
     for workers in (1, 2):

@@ -2,12 +2,13 @@
 
 stable-baselines3 PPO on RaWMPC's inputs and actions: the observation keeps only ``bev`` and
 ``ego`` (``PolicyObservation``; ``seg`` is ground truth), the action is the (steer, throttle,
-brake) box, and the reward is the scenario's own (metres of route progress minus the weighted
-events of the step, Eq. 6's per-step cost negated). The policy is a ``MultiInputPolicy`` whose
-features extractor is the BC baseline's ``DrivingEncoder`` (strided convs over the BEV, an MLP
-over the world model's normalised ego features): SB3's default ``CombinedExtractor`` would not
-treat a float (C, 64, 64) box as an image and would flatten it into its MLP. ``normalize_images``
-is off (the BEV is already scaled: [0, 1], its velocity channels [-1, 1]).
+brake) box, and the reward is the scenario's own (metres of route progress minus the events of
+the step weighted by ``planner.event_weights``, Eq. 6's per-step cost negated). The policy is a
+``MultiInputPolicy`` whose features extractor is the BC baseline's ``DrivingEncoder`` (strided
+convs over the BEV, an MLP over the world model's normalised ego features): SB3's default
+``CombinedExtractor`` would not treat a float (C, 64, 64) box as an image and would flatten it
+into its MLP. ``normalize_images`` is off (the BEV is already scaled: [0, 1], its velocity
+channels [-1, 1]).
 
 The sample budget is RaWMPC's: at most ``cfg.train.budget`` environment frames, spent in whole
 rollouts of ``n_steps`` steps on each of the ``cfg.train.envs`` envs (``n_steps`` is the
@@ -129,10 +130,13 @@ def training_envs(cfg: DictConfig) -> VecEnv:
     """``train.envs`` envs of ``cfg.env``'s scenario and ``train.extra_scenarios``: env ``i``
     drives scenario ``i mod 1+len``, as RaWMPC's collection does. Each in its own process unless
     ``train.workers`` is 1 (the processes never change the data: env ``i`` is seeded
-    ``seed + i``)."""
+    ``seed + i``). Their rewards weigh the events by ``planner.event_weights``, the lambda_j of
+    RaWMPC's cost (Eq. 6), so that both optimise the same trade of progress against risk."""
     env = OmegaConf.to_container(cfg.env, resolve=True)
     n_envs = cfg.train.envs
-    picked = scenario_per_env([(env["id"], env["config"]), *extra_scenarios(cfg)], n_envs)
+    weights = {"event_weights": OmegaConf.to_container(cfg.planner.event_weights, resolve=True)}
+    scenarios = [(env["id"], env["config"]), *extra_scenarios(cfg)]
+    picked = scenario_per_env([(name, {**config, **weights}) for name, config in scenarios], n_envs)
     parallel = n_envs > 1 and (cfg.train.workers or default_workers()) > 1
     vec_env_cls = SubprocVecEnv if parallel else DummyVecEnv
     vec_env = vec_env_cls(
@@ -145,7 +149,16 @@ def training_envs(cfg: DictConfig) -> VecEnv:
     return vec_env
 
 
-@stage("env", "train.budget", "train.envs", "train.extra_scenarios", "agent", "trainer", "seed")
+@stage(
+    "env",
+    "train.budget",
+    "train.envs",
+    "train.extra_scenarios",
+    "planner.event_weights",
+    "agent",
+    "trainer",
+    "seed",
+)
 def train_ppo(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """PPO on ``training_envs`` for (at most) ``cfg.train.budget`` frames."""
     a = cfg.agent
