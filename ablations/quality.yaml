@@ -3,7 +3,10 @@ title: Quality bar of risk-aware training and self-evaluation distillation
 paper_setting: not a paper table (the paper reports no such comparison); no paper numbers
 notes: >-
   Collision is the share of routes with any vehicle or static collision (lower is better), over the
-  highway and construction-zone scenarios, 20 held-out routes each (seeds 10000+). random_candidates
+  highway and construction-zone scenarios, 20 held-out routes each (seeds 10000+). CollisionPerKm
+  is the number of those routes per km of route driven: routes end at a collision, after 2 s off
+  the road or 15 s stuck, so an agent whose routes end early has fewer chances to collide, and
+  Collision alone rewards that. random_candidates
   runs the same world model, cost and argmin over N random smooth manoeuvres (the interaction
   sampler's) instead of the cVAE's proposals; proposer_alone executes the first proposal without the
   world model's selection (Table 4's last row); rawmpc_mixed (ours) selects among the 10 proposals
@@ -22,5 +25,13 @@ claims:
     than: [random_candidates]
   - claim: "RaWMPC collides less than the proposer alone (the world model's selection reduces risk)"
     metric: Collision
+    better: rawmpc
+    than: [proposer_alone]
+  - claim: "RaWMPC collides less per km driven than the same predictive control over random candidates"
+    metric: CollisionPerKm
+    better: rawmpc
+    than: [random_candidates]
+  - claim: "RaWMPC collides less per km driven than the proposer alone"
+    metric: CollisionPerKm
     better: rawmpc
     than: [proposer_alone]

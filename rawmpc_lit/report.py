@@ -34,7 +34,7 @@ from rawmpc_lit import wandb_log
 from rawmpc_lit.eval import events
 from rawmpc_lit.eval.metrics import mean_ci
 from rawmpc_lit.eval.store import ResultStore
-from rawmpc_lit.eval.table import COLUMNS, LOWER_IS_BETTER, column_values
+from rawmpc_lit.eval.table import COLUMNS, LOWER_IS_BETTER, RATES, column_values, rate
 from rawmpc_lit.models.config import WorldModelConfig
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
 
@@ -60,6 +60,8 @@ def seed_value(run: pd.DataFrame, column: str) -> float:
     if column in COLUMNS:
         values = column_values(run, column)
         return float(values.mean()) if len(values) else math.nan
+    if column in RATES:
+        return rate(run, column)[0]
     if column in EVENT_COLUMNS:
         wide = run.pivot_table(index=["scenario", "route_seed"], columns="metric", values="value")
         if "kept" not in wide:
@@ -71,6 +73,8 @@ def seed_value(run: pd.DataFrame, column: str) -> float:
 
 def bounds(column: str) -> tuple[float, float]:
     """Where a column's values (and so its interval) can lie: event scores are fractions."""
+    if column in RATES:
+        return (0.0, math.inf)
     return COLUMNS[column][2] if column in COLUMNS else (0.0, 1.0)
 
 
@@ -92,6 +96,8 @@ def cell(runs: dict[int, pd.DataFrame], column: str) -> Cell:
     if len(per_seed) == 1 and column in COLUMNS:
         items = column_values(next(iter(runs.values())), column)
         return Cell(*mean_ci(items, bounds=bounds(column)), len(items))
+    if len(per_seed) == 1 and column in RATES:  # the run's Poisson interval
+        return Cell(*rate(next(iter(runs.values())), column), 1)
     return Cell(float(per_seed[0]) if len(per_seed) else math.nan, math.nan, math.nan, 1)
 
 
@@ -204,7 +210,8 @@ def wide_strings(table: pd.DataFrame, ablation: DictConfig, latex: bool) -> pd.D
     out: dict[tuple[str, str], list[str]] = {}
     rows = list(dict.fromkeys(table["label"]))
     for column in ablation.metrics:
-        d = 3 if "/" in column else 1  # event scores are fractions, the rest percentages
+        # event scores are fractions, rates a few per km, the rest percentages
+        d = 3 if "/" in column else 2 if column in RATES else 1
         part = table[table.metric == column].set_index("label")
         ours, paper = [], []
         for label in rows:

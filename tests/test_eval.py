@@ -18,7 +18,7 @@ from rawmpc_lit.env import SCENARIOS, make_env
 from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.eval import pdms, runner, table
 from rawmpc_lit.eval.figures import to_pixels
-from rawmpc_lit.eval.metrics import wilson
+from rawmpc_lit.eval.metrics import poisson_rate, wilson
 from rawmpc_lit.eval.routes import RouteTrajectory, drive_route, infractions, onsets, route_metrics
 from rawmpc_lit.eval.runner import scenario_config
 from rawmpc_lit.eval.store import ResultStore, RouteKey
@@ -56,6 +56,7 @@ def test_route_with_a_vehicle_and_a_static_collision_scores_rc_times_both_penalt
     assert m["driving_score"] == pytest.approx(50.0 * 0.6 * 0.65)
     assert m["success"] == 0.0 and m["collision"] == 1.0 and m["ended_off_road"] == 0.0
     assert m["efficiency"] == pytest.approx(50.0)  # 10 m/s among 20 m/s traffic
+    assert m["progress_m"] == pytest.approx(50.0)  # half of the 100 m route driven
 
 
 def test_rule_violations_off_route_distance_and_timeouts() -> None:
@@ -162,6 +163,22 @@ def test_off_road_column_is_the_share_of_routes_that_ended_off_the_road(tmp_path
     low, high = wilson(1, 4)
     interval = (summary["OffRoad/low"], summary["OffRoad/high"])
     assert interval == pytest.approx((100 * low, 100 * high))
+
+
+def test_collisions_per_km_divide_the_collided_routes_by_the_distance_driven(tmp_path) -> None:
+    store = ResultStore(tmp_path / "r.sqlite")
+    for seed, (hit, metres) in enumerate(((1.0, 200.0), (0.0, 300.0), (0.0, 0.0))):
+        key = RouteKey("run", "rawmpc", "aaaaaaaaaa11", "highway", seed)
+        store.add(key, {"driving_score": 50.0, "collision": hit, "progress_m": metres})
+    summary = table.summarize(store.frame()).iloc[0]
+    assert summary["CollisionPerKm/mean"] == pytest.approx(2.0)  # 1 collision in 0.5 km
+    _, low, high = poisson_rate(1, 0.5)
+    interval = (summary["CollisionPerKm/low"], summary["CollisionPerKm/high"])
+    assert interval == pytest.approx((low, high))
+    assert "CollisionPerKm" in table.LOWER_IS_BETTER
+    older = ResultStore(tmp_path / "old.sqlite")  # routes filed before progress_m existed
+    older.add(RouteKey("run", "rawmpc", "aaaaaaaaaa11", "highway", 0), {"collision": 1.0})
+    assert "CollisionPerKm/mean" not in table.summarize(older.frame())
 
 
 def test_replayed_traffic_follows_its_log_whatever_the_ego_does() -> None:

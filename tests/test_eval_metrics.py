@@ -28,6 +28,7 @@ from rawmpc_lit.eval.metrics import (
     mean_ci,
     no_collision_score,
     pdms,
+    poisson_rate,
     route_metrics,
     time_to_collision_score,
     wilson,
@@ -376,3 +377,15 @@ def test_wilson_known_values() -> None:
     )
     assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0
     assert all(math.isnan(v) for v in wilson(0, 0))
+
+
+def test_poisson_rate_known_values() -> None:
+    # Garwood's exact 95% bounds of a count (tabulated: 5 -> [1.6235, 11.6683], 0 -> [0, 3.6889])
+    rate, low, high = poisson_rate(5, 2.0)
+    assert rate == 2.5
+    assert low == pytest.approx(1.6235 / 2, abs=1e-4)
+    assert high == pytest.approx(11.6683 / 2, abs=1e-4)
+    assert poisson_rate(0, 10.0) == (0.0, 0.0, pytest.approx(0.36889, abs=1e-5))
+    assert all(math.isnan(v) for v in poisson_rate(0, 0.0))
+    with pytest.raises(ValueError, match="non-negative integer"):
+        poisson_rate(1.5, 2.0)

@@ -19,6 +19,7 @@ from hydra import compose, initialize_config_dir
 from scipy import stats
 
 from rawmpc_lit import report
+from rawmpc_lit.eval.metrics import poisson_rate
 from rawmpc_lit.eval.runner import config_hash
 from rawmpc_lit.eval.store import ResultStore, RouteKey
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
@@ -45,7 +46,8 @@ def test_every_row_of_every_ablation_composes(name) -> None:
     raw = yaml.safe_load((CONFIG_DIR / "ablation" / f"{name}.yaml").read_text())
     assert raw["hydra"]["sweeper"]["params"]["ablation.row"].split(",") == list(a.rows)
     assert swept is None or swept == list(a.rows)
-    assert a.default in a.rows and set(a.metrics) <= set(report.COLUMNS) | (report.EVENT_COLUMNS)
+    assert a.default in a.rows
+    assert set(a.metrics) <= {*report.COLUMNS, *report.RATES, *report.EVENT_COLUMNS}
     for row in a.rows:
         row_cfg = sweep_cfg(f"ablation={name}", f"ablation.row={row}", *row_overrides(cfg, row))
         assert row_cfg.run_id == f"{name}/{row}/seed0"
@@ -197,8 +199,47 @@ def test_collision_rate_is_better_lower_in_bold_and_in_verdicts() -> None:
     assert alone.loc["RaWMPC (proposals + selection)", ("any_collision/recall", "ours")] == (
         "0.600 [0.352, 0.848]"
     )
-    verdicts = {c["than"][0]: c["verdict"] for c in report.claim_verdicts(cfg.ablation, runs)}
+    verdicts = {
+        c["than"][0]: c["verdict"]
+        for c in report.claim_verdicts(cfg.ablation, runs)
+        if c["metric"] == "Collision"
+    }
     assert verdicts["random_candidates"] == "reproduced"  # 66.7 points fewer on every seed
+
+
+def test_collisions_per_km_are_a_rate_per_seed_with_lower_better_verdicts() -> None:
+    cfg = sweep_cfg("ablation=quality")
+
+    def run(collisions: list[float], metres: list[float]) -> pd.DataFrame:
+        n = len(collisions)
+        return pd.DataFrame(
+            {
+                "scenario": "highway",
+                "route_seed": [*range(n), *range(n)],
+                "metric": ["collision"] * n + ["progress_m"] * n,
+                "value": [*collisions, *metres],
+            }
+        )
+
+    runs = {  # rawmpc: 1 collision per km on every seed; random candidates: 4
+        "rawmpc": {s: run([1, 0], [400.0, 600.0]) for s in range(3)},
+        "random_candidates": {s: run([1, 1], [250.0, 250.0]) for s in range(3)},
+        "proposer_alone": {s: run([0, 1], [500.0, 250.0 * (s + 1)]) for s in range(3)},
+    }
+    per_seed = report.cell(runs["proposer_alone"], "CollisionPerKm")
+    assert per_seed.mean == pytest.approx(np.mean([1000 / 750, 1000 / 1000, 1000 / 1250]))
+    assert per_seed.n == 3
+    single = report.cell({0: runs["rawmpc"][0]}, "CollisionPerKm")  # one seed: Poisson's interval
+    assert (single.mean, single.low, single.high) == pytest.approx(
+        tuple(1000 * v for v in poisson_rate(1, 1000.0))
+    )
+    assert "CollisionPerKm" in cfg.ablation.metrics
+    verdicts = {
+        c["than"][0]: c["verdict"]
+        for c in report.claim_verdicts(cfg.ablation, runs)
+        if c["metric"] == "CollisionPerKm"
+    }
+    assert verdicts["random_candidates"] == "reproduced"  # 3 per km fewer on every seed
 
 
 def test_an_event_column_a_run_has_no_counts_for_is_missing_not_an_error() -> None:

@@ -394,6 +394,22 @@ def mean_ci(
     return mean, float(max(low, bounds[0])), float(min(high, bounds[1]))
 
 
+def poisson_rate(
+    count: float, exposure: float, confidence: float = 0.95
+) -> tuple[float, float, float]:
+    """``count / exposure`` and Garwood's exact Poisson ``confidence`` interval for it (the
+    count's chi-square bounds over the exposure); (nan, nan, nan) without exposure."""
+    conf = _check_confidence(confidence)
+    if int(count) != count or count < 0:
+        raise ValueError(f"count must be a non-negative integer, got {count!r}")
+    if not exposure > 0:
+        return math.nan, math.nan, math.nan
+    alpha = 1.0 - conf
+    low = stats.chi2.ppf(alpha / 2, 2 * count) / 2 if count else 0.0
+    high = stats.chi2.ppf(1 - alpha / 2, 2 * count + 2) / 2
+    return float(count / exposure), float(low / exposure), float(high / exposure)
+
+
 def wilson(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
     """Wilson score interval for the proportion ``successes / trials``; (nan, nan) if no trials."""
     conf = _check_confidence(confidence)

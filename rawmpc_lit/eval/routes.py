@@ -125,7 +125,8 @@ def infractions(trajectory: RouteTrajectory) -> tuple[dict[str, int], float]:
 def route_metrics(
     trajectory: RouteTrajectory, checkpoint_spacing: float, comfort_window: int
 ) -> dict[str, float]:
-    """RC, penalty, DS, success, efficiency, comfortness and event counts of a route."""
+    """RC, penalty, DS, success, efficiency, comfortness and event counts of a route, and the
+    metres of it driven (``progress_m``)."""
     rc = float(np.clip(100.0 * trajectory.progress[-1] / trajectory.route_length, 0.0, 100.0))
     counts, off_route_pct = infractions(trajectory)
     out: dict[str, Any] = metrics.route_metrics(rc, counts, off_route_pct)
@@ -141,5 +142,6 @@ def route_metrics(
         out[f"infractions/{name}"] = count
     out["collision"] = float(counts["collision_vehicle"] + counts["collision_static"] > 0)
     out["ended_off_road"] = float(trajectory.termination == "off_road")
+    out["progress_m"] = max(float(trajectory.progress[-1]), 0.0)
     out["steps"] = len(trajectory.actions)
     return {name: float(value) for name, value in out.items()}

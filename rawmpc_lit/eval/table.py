@@ -2,11 +2,11 @@
 
 ``python -m rawmpc_lit.eval.table [--results PATH] [--agents a b ...] [--scenarios s ...]
 [--columns c ...]`` prints the Markdown table of DS / SR / Efficiency / Comfortness (and RC, PDMS
-in percent; or the ``--columns`` of ``COLUMNS``, e.g. ``Collision``) of every run in the store,
-over all its scenarios or the ``--scenarios`` given. An agent evaluated under two configs (say,
-before and after a change to its training) has a row for each; the ``config`` column (the start
-of the config hash) tells them apart, and the ``run`` column names the run (a sweep's is
-``<ablation>/<row>/seed<s>``).
+in percent; or the ``--columns`` of ``COLUMNS`` and ``RATES``, e.g. ``Collision``) of every run in
+the store, over all its scenarios or the ``--scenarios`` given. An agent evaluated under two
+configs (say, before and after a change to its training) has a row for each; the ``config``
+column (the start of the config hash) tells them apart, and the ``run`` column names the run (a
+sweep's is ``<ablation>/<row>/seed<s>``).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from rawmpc_lit.eval import events
-from rawmpc_lit.eval.metrics import mean_ci, wilson
+from rawmpc_lit.eval.metrics import mean_ci, poisson_rate, wilson
 from rawmpc_lit.eval.store import ResultStore
 
 PERCENT = (0.0, 100.0)
@@ -43,10 +43,18 @@ scale it is shown at (PDMS and its sub-scores in percent, as the paper prints th
 bounds its interval is clipped to. ``Collision`` is the share of routes with any collision,
 ``OffRoad`` the share that ended off the road."""
 
+RATES: dict[str, tuple[str, str, float]] = {
+    "CollisionPerKm": ("collision", "progress_m", 1000.0),
+}
+"""Columns that are a rate per exposure over a run's routes: the store's count metric, its
+exposure metric and the scale. ``CollisionPerKm`` counts the routes with a collision per km of
+route driven (the routes' progress summed): where ``Collision`` falls when routes end early, off
+the road or stuck, this does not. Garwood's exact Poisson interval."""
+
 SHARES = ("SR", "Collision", "OffRoad")
 """Columns that are a share of routes (0/1 per route)."""
 
-LOWER_IS_BETTER = frozenset({"Collision", "OffRoad"})
+LOWER_IS_BETTER = frozenset({"Collision", "OffRoad", "CollisionPerKm"})
 """Columns where a smaller value is the better one (every other column: larger)."""
 
 CONFIG_DIGITS = 8
@@ -58,6 +66,17 @@ def column_values(run: pd.DataFrame, column: str) -> np.ndarray:
     metric, scale, _ = COLUMNS[column]
     values = run.loc[run.metric == metric, "value"].to_numpy(dtype=float) * scale
     return values[np.isfinite(values)]
+
+
+def rate(run: pd.DataFrame, column: str) -> tuple[float, float, float]:
+    """One run's ``RATES`` column: the rate and its interval (nan without the metrics)."""
+    count_metric, exposure_metric, scale = RATES[column]
+    wide = run.pivot_table(index=["scenario", "route_seed"], columns="metric", values="value")
+    if count_metric not in wide or exposure_metric not in wide:
+        return math.nan, math.nan, math.nan
+    both = wide[[count_metric, exposure_metric]].dropna()
+    value, low, high = poisson_rate(both[count_metric].sum(), both[exposure_metric].sum())
+    return value * scale, low * scale, high * scale
 
 
 def interval(values: np.ndarray, column: str) -> dict[str, float]:
@@ -77,6 +96,10 @@ def summarize(frame: pd.DataFrame) -> pd.DataFrame:
             if len(values):
                 for stat, value in interval(values, column).items():
                     row[f"{column}/{stat}"] = value
+        for column in RATES:
+            value, low, high = rate(run, column)
+            if np.isfinite(value):
+                row.update({f"{column}/mean": value, f"{column}/low": low, f"{column}/high": high})
         for column in SHARES:  # a share of routes: Wilson's interval rather than Student's
             metric = COLUMNS[column][0]
             if metric in wide:
@@ -124,7 +147,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--agents", nargs="*", help="only these agents (default: all)")
     parser.add_argument("--scenarios", nargs="*", help="only these scenarios (default: all)")
     parser.add_argument(
-        "--columns", nargs="+", choices=list(COLUMNS), default=list(DEFAULT_COLUMNS), metavar="C"
+        "--columns",
+        nargs="+",
+        choices=[*COLUMNS, *RATES],
+        default=list(DEFAULT_COLUMNS),
+        metavar="C",
     )
     args = parser.parse_args(argv)
     if not args.results.exists():
