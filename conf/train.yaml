@@ -37,7 +37,6 @@ train:
   lr_min: 1.0e-5
   event_balance: true   # L_event's positives weighed by negatives / positives (false: the paper's plain BCE)
   max_event_pos_weight: 100.0   # the cap of that weight
-  collision_window_share: 0.0   # share of every batch drawn from the windows with a collision ahead (ours; 0: uniform, the paper's)
 
 proposer:
   supervision: pos_neg  # pos_neg | positive_only | expert (Table 6)

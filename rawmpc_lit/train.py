@@ -74,7 +74,6 @@ def data_module(cfg: DictConfig) -> InteractionDataModule:
         num_workers=t.workers,
         seed=cfg.seed,
         extra_scenarios=extra_scenarios(cfg),
-        collision_window_share=t.collision_window_share,
     )
 
 

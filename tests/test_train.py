@@ -121,15 +121,6 @@ def test_event_balance_is_a_training_switch(tmp_path) -> None:
     assert not plain.hparams.event_balance and plain.event_pos_weight() is None  # the paper's BCE
 
 
-def test_the_collision_window_share_reaches_the_training_batches(tmp_path) -> None:
-    data = data_module(smoke_cfg(tmp_path / "run"))
-    assert data.collision_window_share == 0.0  # the default: uniform batches
-    shared = data_module(smoke_cfg(tmp_path / "run", "train.collision_window_share=0.25"))
-    assert shared.train_dataloader().dataset.collision_share == 0.25
-    with pytest.raises(ValueError, match="collision_window_share must be in"):
-        data_module(smoke_cfg(tmp_path / "run", "train.collision_window_share=-0.1"))
-
-
 def test_threads_limit_torch_and_null_leaves_its_default(tmp_path) -> None:
     before = torch.get_num_threads()
     try:

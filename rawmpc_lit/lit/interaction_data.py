@@ -77,8 +77,8 @@ def add_rollout(
 
 class WindowStream(IterableDataset):
     """``steps`` batches of windows, each drawn from the buffer when it is asked for (so that
-    frames collected after the loader was built are sampled too). ``padded_history`` and
-    ``collision_share``: see ``ReplayBuffer.sample``."""
+    frames collected after the loader was built are sampled too). ``padded_history``: see
+    ``ReplayBuffer.sample``."""
 
     def __init__(
         self,
@@ -89,12 +89,10 @@ class WindowStream(IterableDataset):
         seed: int,
         warmup_only: bool = False,
         padded_history: int | None = None,
-        collision_share: float = 0.0,
     ) -> None:
         self.buffer, self.batch, self.length, self.steps = buffer, batch, length, steps
         self.rng = np.random.default_rng(seed)
         self.warmup_only, self.padded_history = warmup_only, padded_history
-        self.collision_share = collision_share
 
     def __len__(self) -> int:
         return self.steps
@@ -102,12 +100,7 @@ class WindowStream(IterableDataset):
     def __iter__(self) -> Iterator[dict[str, torch.Tensor]]:
         for _ in range(self.steps):
             yield self.buffer.sample(
-                self.batch,
-                self.length,
-                self.rng,
-                self.warmup_only,
-                self.padded_history,
-                self.collision_share,
+                self.batch, self.length, self.rng, self.warmup_only, self.padded_history
             )
 
 
@@ -129,24 +122,16 @@ class InteractionDataModule(L.LightningDataModule):
         seed: int = 0,
         progress: bool = True,
         extra_scenarios: Sequence[Scenario] = (),
-        collision_window_share: float = 0.0,
     ) -> None:
         """``num_envs`` envs collect in lock-step, stepped by at most ``num_workers`` processes
         (``worker_layout``: the processes never change the data). ``extra_scenarios``:
         ``(env_id, config)`` of other scenarios whose routes the collections mix in beside
-        ``env_id``'s (``ParallelCollector``). ``collision_window_share``: the share of every
-        training batch drawn from the windows with a collision ahead (``ReplayBuffer.sample``;
-        0: uniform batches)."""
+        ``env_id``'s (``ParallelCollector``)."""
         super().__init__()
         if not 0.0 <= warmup_ratio < 1.0:
             raise ValueError(f"warmup_ratio must be in [0, 1), got {warmup_ratio}")
         if budget < 1 or epochs < 1:
             raise ValueError("budget and epochs must be >= 1")
-        if not 0.0 <= collision_window_share <= 1.0:
-            raise ValueError(
-                f"collision_window_share must be in [0, 1], got {collision_window_share}"
-            )
-        self.collision_window_share = collision_window_share
         self.env_id, self.env_config = env_id, dict(env_config)
         self.history, self.window = history, history + horizon
         self.budget, self.warmup_ratio, self.epochs = budget, warmup_ratio, epochs
@@ -232,7 +217,6 @@ class InteractionDataModule(L.LightningDataModule):
             self.steps_per_epoch,
             self.seed,
             padded_history=self.history,
-            collision_share=self.collision_window_share,
         )
         return DataLoader(stream, batch_size=None)
 

@@ -28,11 +28,6 @@ from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.env.raster import DEFAULT_SENSOR
 from rawmpc_lit.lit.windows import clamped_offsets
 
-COLLISION_COLUMNS = tuple(
-    EVENT_TYPES.index(name) for name in ("collision_vehicle", "collision_static")
-)
-"""The event columns of a collision (of either kind)."""
-
 
 class ReplayBuffer:
     def __init__(
@@ -140,16 +135,6 @@ class ReplayBuffer:
         warm-up clips, if asked)."""
         return self._anchors(length, 1, warmup_only)[0]
 
-    def collision_ahead(
-        self, anchors: np.ndarray, before: np.ndarray, after: np.ndarray, lead: int, length: int
-    ) -> np.ndarray:
-        """Whether each window (as ``_anchors`` gives them) has a collision, of a vehicle or
-        static, at one of its own future frames (after its current one, position ``lead - 1``)."""
-        offsets, mask, _ = clamped_offsets(before, after, lead, length)
-        window = (anchors[:, None] + offsets) % self.capacity
-        collided = self.events[window][..., list(COLLISION_COLUMNS)].max(-1) > 0.5
-        return (collided & mask)[:, lead:].any(axis=1)
-
     def sample(
         self,
         batch: int,
@@ -157,20 +142,11 @@ class ReplayBuffer:
         rng: np.random.Generator,
         warmup_only: bool = False,
         padded_history: int | None = None,
-        collision_share: float = 0.0,
     ) -> dict[str, torch.Tensor]:
         """``batch`` windows of ``length`` frames, uniformly over the valid ones, with their
         ``mask`` ``(batch, length)``. ``padded_history``: padded windows with this many history
         frames, anchored on every frame that has a next one (every frame when the window is
-        history only); otherwise only windows of consecutive frames.
-
-        ``collision_share``: ``round(collision_share * batch)`` of the windows are drawn
-        uniformly from those with a collision ahead (``collision_ahead``), the rest uniformly
-        from all (stratified sampling: collisions are rare, and a uniform batch seldom holds
-        one). While the buffer holds no such window, every window is drawn from all; at 0 the
-        draws are the uniform ones, random number for random number."""
-        if not 0.0 <= collision_share <= 1.0:
-            raise ValueError(f"collision_share must be in [0, 1], got {collision_share}")
+        history only); otherwise only windows of consecutive frames."""
         lead = 1 if padded_history is None else padded_history
         if not 1 <= lead <= length:
             raise ValueError(f"padded_history must be in [1, {length}], got {padded_history}")
@@ -178,11 +154,6 @@ class ReplayBuffer:
         if not len(anchors):
             raise ValueError(f"no window of {length} frames in the buffer ({self._size} frames)")
         chosen = rng.choice(len(anchors), size=batch, replace=len(anchors) < batch)
-        focused = round(collision_share * batch)
-        if focused:
-            risky = np.flatnonzero(self.collision_ahead(anchors, before, after, lead, length))
-            if len(risky):
-                chosen[:focused] = risky[rng.choice(len(risky), size=focused)]
         offsets, mask, acting = clamped_offsets(before[chosen], after[chosen], lead, length)
         window = (anchors[chosen, None] + offsets) % self.capacity
         return {
