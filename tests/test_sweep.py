@@ -305,8 +305,10 @@ def test_smoke_quality_check_compares_four_candidate_sources_on_one_training(tmp
     assert (table[table.metric == "Collision"]["n"] == 2).all()  # highway + construction zone
     stages = list(Path(os.environ["RAWMPC_CACHE"]).glob("*/*/done.json"))
     assert len(stages) == 2, stages  # one world model and one proposer for all four rows
+    per_km = table[table.metric == "CollisionPerKm"]
+    assert len(per_km) == 4 and (per_km["mean"] >= 0).all()  # every row drove some metres
     text = (tmp_path / "reports" / "quality.md").read_text()
-    assert "not a paper table" in text and text.count("- **") == 2  # both claims judged
+    assert "not a paper table" in text and text.count("- **") == 4  # all four claims judged
 
 
 @pytest.mark.slow
