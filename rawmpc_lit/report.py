@@ -34,7 +34,7 @@ from rawmpc_lit import wandb_log
 from rawmpc_lit.eval import events
 from rawmpc_lit.eval.metrics import mean_ci
 from rawmpc_lit.eval.store import ResultStore
-from rawmpc_lit.eval.table import COLUMNS, LOWER_IS_BETTER, RATES, column_values, rate
+from rawmpc_lit.eval.table import COLUMNS, LOWER_IS_BETTER, RATES, by_item, column_values, rate
 from rawmpc_lit.models.config import WorldModelConfig
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
 
@@ -61,9 +61,9 @@ def seed_value(run: pd.DataFrame, column: str) -> float:
         values = column_values(run, column)
         return float(values.mean()) if len(values) else math.nan
     if column in RATES:
-        return rate(run, column)[0]
+        return rate(by_item(run), column)[0]
     if column in EVENT_COLUMNS:
-        wide = run.pivot_table(index=["scenario", "route_seed"], columns="metric", values="value")
+        wide = by_item(run)
         if "kept" not in wide:
             return math.nan
         pooled = wide[wide["kept"] > 0].sum().to_dict()
@@ -97,7 +97,7 @@ def cell(runs: dict[int, pd.DataFrame], column: str) -> Cell:
         items = column_values(next(iter(runs.values())), column)
         return Cell(*mean_ci(items, bounds=bounds(column)), len(items))
     if len(per_seed) == 1 and column in RATES:  # the run's Poisson interval
-        return Cell(*rate(next(iter(runs.values())), column), 1)
+        return Cell(*rate(by_item(next(iter(runs.values()))), column), 1)
     return Cell(float(per_seed[0]) if len(per_seed) else math.nan, math.nan, math.nan, 1)
 
 

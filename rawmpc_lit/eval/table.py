@@ -68,10 +68,15 @@ def column_values(run: pd.DataFrame, column: str) -> np.ndarray:
     return values[np.isfinite(values)]
 
 
-def rate(run: pd.DataFrame, column: str) -> tuple[float, float, float]:
-    """One run's ``RATES`` column: the rate and its interval (nan without the metrics)."""
+def by_item(run: pd.DataFrame) -> pd.DataFrame:
+    """One run's results as a table of items (scenario, route seed) by metric."""
+    return run.pivot_table(index=["scenario", "route_seed"], columns="metric", values="value")
+
+
+def rate(wide: pd.DataFrame, column: str) -> tuple[float, float, float]:
+    """A ``RATES`` column of one run's ``by_item``: the rate and its interval (nan without the
+    metrics)."""
     count_metric, exposure_metric, scale = RATES[column]
-    wide = run.pivot_table(index=["scenario", "route_seed"], columns="metric", values="value")
     if count_metric not in wide or exposure_metric not in wide:
         return math.nan, math.nan, math.nan
     both = wide[[count_metric, exposure_metric]].dropna()
@@ -89,7 +94,7 @@ def summarize(frame: pd.DataFrame) -> pd.DataFrame:
     """One row per (run, config hash): each metric's mean, 95% interval and n."""
     rows = []
     for (run_id, agent, key), run in frame.groupby(["run_id", "agent", "config_hash"]):
-        wide = run.pivot_table(index=["scenario", "route_seed"], columns="metric", values="value")
+        wide = by_item(run)
         row: dict[str, object] = {"run_id": run_id, "agent": agent, "config_hash": key}
         for column in COLUMNS:
             values = column_values(run, column)
@@ -97,7 +102,7 @@ def summarize(frame: pd.DataFrame) -> pd.DataFrame:
                 for stat, value in interval(values, column).items():
                     row[f"{column}/{stat}"] = value
         for column in RATES:
-            value, low, high = rate(run, column)
+            value, low, high = rate(wide, column)
             if np.isfinite(value):
                 row.update({f"{column}/mean": value, f"{column}/low": low, f"{column}/high": high})
         for column in SHARES:  # a share of routes: Wilson's interval rather than Student's
