@@ -1,12 +1,13 @@
 """The ``conf/env/<scenario>.yaml`` nodes, looked up by name (evaluation's scenarios, training's
-extra scenarios)."""
+extra scenarios), and what a run's ``env`` node says about the sensor."""
 
 from __future__ import annotations
 
 from typing import Any
 
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
+from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.paths import CONFIG_DIR
 
 
@@ -23,3 +24,19 @@ def env_node(scenario: str, weather: Any = None, sensor: Any = None) -> dict[str
     if sensor is not None:
         node.config.observation = sensor
     return OmegaConf.to_container(node, resolve=True)
+
+
+def extra_scenarios(cfg: DictConfig) -> list[tuple[str, dict[str, Any]]]:
+    """``(env_id, config)`` of ``train.extra_scenarios`` (``conf/env/`` names), each seen through
+    ``env``'s sensor and in its weather: the scenarios differ in roads and traffic, not in what the
+    agent observes or the conditions it trains in."""
+    sensor = OmegaConf.select(cfg, "env.config.observation")
+    nodes = [env_node(name, cfg.env.weather, sensor) for name in cfg.train.extra_scenarios]
+    return [(node["id"], node["config"]) for node in nodes]
+
+
+def sensor(cfg: DictConfig) -> RasterSpec:
+    """The BEV raster of ``cfg.env`` (its ``config.observation``)."""
+    return RasterSpec.from_config(
+        OmegaConf.to_container(cfg.env.config, resolve=True).get("observation", {})
+    )

@@ -20,7 +20,7 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
-from rawmpc_lit import train, wandb_log
+from rawmpc_lit import env_configs, train, wandb_log
 from rawmpc_lit.eval import runner, table
 from rawmpc_lit.eval.store import ResultStore
 from rawmpc_lit.paths import CONFIG_DIR
@@ -38,8 +38,8 @@ def trained_run(cfg: DictConfig) -> Path | None:
     if checkpoint.resolve() != Path(cfg.run_dir).resolve():
         if not train.is_trained(cfg, checkpoint):
             raise FileNotFoundError(f"{checkpoint} is not a finished {cfg.agent.name} run")
-        trained_with = train.sensor(OmegaConf.load(checkpoint / "config.yaml"))
-        shown = train.sensor(cfg)
+        trained_with = env_configs.sensor(OmegaConf.load(checkpoint / "config.yaml"))
+        shown = env_configs.sensor(cfg)
         if trained_with != shown:
             raise ValueError(
                 f"{checkpoint} was trained on the raster {trained_with}, and this evaluation "

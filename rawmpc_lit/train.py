@@ -5,10 +5,9 @@ declared with ``@stage(<config keys>)``, run one after another. Each stage's art
 under ``cache_dir`` by the hash of the config keys it depends on, of its code and of the stages
 before it (``stage_dirs``), so runs that differ only elsewhere (evaluation settings, a later
 stage) reuse them; see ``run``.
-RaWMPC's stages are warm-up -> interactive world-model training (``world_model_stage``: the world
-model's ``checkpoints/`` and ``buffer.npz``, from which a killed stage resumes, then
-``world_model.ckpt``) and self-evaluation distillation (``proposer_stage``: ``labels.pt``, the
-labelled states, then ``proposer.ckpt``).
+RaWMPC's stages are warm-up -> interactive world-model training
+(``rawmpc_lit.stages.world_model``) and self-evaluation distillation
+(``rawmpc_lit.stages.proposer``).
 
 ``run_dir`` receives links to every artifact and to each stage's training curves
 (``logs/<stage>``), the resolved ``config.yaml`` and ``summary.json`` (each stage's statistics,
@@ -26,188 +25,14 @@ from typing import Any
 import hydra
 import lightning as L
 import torch
-from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
-from rawmpc_lit.agents.interaction import RiskAwareInteraction
-from rawmpc_lit.env.raster import RasterSpec
-from rawmpc_lit.env_configs import env_node
 from rawmpc_lit.fingerprint import code_fingerprint
 from rawmpc_lit.hashing import config_hash
-from rawmpc_lit.lit.interaction_data import InteractionDataModule, OnlineCollection
-from rawmpc_lit.lit.proposer_data import ProposerDataModule
-from rawmpc_lit.lit.proposer_module import ProposerModule
-from rawmpc_lit.lit.replay import ReplayBuffer
-from rawmpc_lit.lit.world_model_module import WorldModelModule
-from rawmpc_lit.models import WorldModelConfig
 from rawmpc_lit.paths import CONFIG_DIR
-from rawmpc_lit.planning.interaction import EpsilonSchedule, SoftSelection
-from rawmpc_lit.stages import Stage, exclusive, stage
+from rawmpc_lit.stages import Stage, exclusive
 
 log = logging.getLogger(__name__)
-
-
-def extra_scenarios(cfg: DictConfig) -> list[tuple[str, dict[str, Any]]]:
-    """``(env_id, config)`` of ``train.extra_scenarios`` (``conf/env/`` names), each seen through
-    ``env``'s sensor and in its weather: the scenarios differ in roads and traffic, not in what the
-    agent observes or the conditions it trains in."""
-    sensor = OmegaConf.select(cfg, "env.config.observation")
-    nodes = [env_node(name, cfg.env.weather, sensor) for name in cfg.train.extra_scenarios]
-    return [(node["id"], node["config"]) for node in nodes]
-
-
-def data_module(cfg: DictConfig) -> InteractionDataModule:
-    env = OmegaConf.to_container(cfg.env, resolve=True)
-    t = cfg.train
-    return InteractionDataModule(
-        env["id"],
-        env["config"],
-        history=cfg.model.history,
-        horizon=cfg.planner.horizon,
-        budget=t.budget,
-        warmup_ratio=t.warmup_ratio,
-        epochs=t.epochs,
-        steps_per_epoch=t.steps_per_epoch,
-        batch_size=t.batch_size,
-        capacity=t.capacity,
-        num_envs=t.envs,
-        num_workers=t.workers,
-        seed=cfg.seed,
-        extra_scenarios=extra_scenarios(cfg),
-    )
-
-
-def interaction_policy(cfg: DictConfig, module: WorldModelModule) -> RiskAwareInteraction:
-    t = cfg.train
-    return RiskAwareInteraction(
-        module.model,
-        cfg.planner.event_weights,
-        horizon=cfg.planner.horizon,
-        num_samples=t.num_samples,
-        sampling=t.sampling,
-        schedule=EpsilonSchedule(*t.eps1, *t.eps2),
-        selection=SoftSelection(t.k, t.tau_good, t.tau_bad),
-        seed=cfg.seed + module.current_epoch,
-    )
-
-
-def make_logger(cfg: DictConfig, run_dir: Path, name: str):
-    return hydra.utils.instantiate(cfg.logger, save_dir=str(run_dir), version=name)
-
-
-def sensor(cfg: DictConfig) -> RasterSpec:
-    """The BEV raster of ``cfg.env`` (its ``config.observation``)."""
-    return RasterSpec.from_config(
-        OmegaConf.to_container(cfg.env.config, resolve=True).get("observation", {})
-    )
-
-
-def world_model_module(cfg: DictConfig) -> WorldModelModule:
-    """A fresh ``WorldModelModule`` of ``cfg.model``, reading ``cfg.env``'s BEV channels, with
-    ``cfg.train``'s optimisation and event loss."""
-    t = cfg.train
-    model = OmegaConf.to_container(cfg.model, resolve=True)
-    channels = len(sensor(cfg).channels)
-    if model.setdefault("bev_channels", channels) != channels:
-        raise ValueError(
-            f"model.bev_channels={model['bev_channels']} disagrees with the env's raster, which "
-            f"has {channels} channels (env.config.observation)"
-        )
-    model_cfg = WorldModelConfig(**model)
-    return WorldModelModule(
-        vars(model_cfg),
-        lr=t.lr,
-        lr_min=t.lr_min,
-        max_steps=t.epochs * t.steps_per_epoch,
-        event_balance=t.event_balance,
-        max_event_pos_weight=t.max_event_pos_weight,
-    )
-
-
-def train_world_model(
-    cfg: DictConfig, run_dir: Path, data: InteractionDataModule
-) -> dict[str, Any]:
-    buffer_path, last = run_dir / "buffer.npz", run_dir / "checkpoints" / "last.ckpt"
-    resume = last.exists() and buffer_path.exists()
-    if resume:
-        log.info("resuming from %s", last)
-        data.load_buffer(buffer_path)
-    else:
-        data.warm_up()
-        data.save_buffer(buffer_path)
-    module = world_model_module(cfg)
-    collection = OnlineCollection(lambda m: interaction_policy(cfg, m), buffer_path)
-    trainer = L.Trainer(
-        **OmegaConf.to_container(cfg.trainer, resolve=True),
-        max_epochs=cfg.train.epochs,
-        limit_train_batches=cfg.train.steps_per_epoch,
-        default_root_dir=str(run_dir),
-        logger=make_logger(cfg, run_dir, "world_model"),
-        callbacks=[collection, ModelCheckpoint(dirpath=run_dir / "checkpoints", save_last=True)],
-        num_sanity_val_steps=0,
-        enable_model_summary=False,
-    )
-    trainer.fit(module, datamodule=data, ckpt_path=str(last) if resume else None)
-    trainer.save_checkpoint(run_dir / "world_model.ckpt")
-    return {"collected": data.collected, "modes": collection.modes}
-
-
-@stage("env", "model", "train", "trainer", "planner.horizon", "planner.event_weights", "seed")
-def world_model_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
-    """Warm-up clips, then risk-aware interactive training of the world model (Sec. 3.2)."""
-    return train_world_model(cfg, run_dir, data_module(cfg))
-
-
-@stage("proposer", "trainer", "planner.horizon", "planner.event_weights", "seed")
-def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
-    """Self-evaluation distillation of the cVAE proposer from the frozen world model (Sec. 3.3):
-    ``proposer.states`` buffer states labelled once, then ``proposer.steps`` optimisation steps
-    over them."""
-    p = cfg.proposer
-    world_model = WorldModelModule.load_from_checkpoint(run_dir / "world_model.ckpt").model
-    data = ProposerDataModule(
-        world_model,
-        cfg.planner.event_weights,
-        ReplayBuffer.load(run_dir / "buffer.npz"),
-        horizon=cfg.planner.horizon,
-        states=p.states,
-        steps=p.steps,
-        batch_size=p.batch_size,
-        supervision=p.supervision,
-        num_samples=p.num_samples,
-        negatives=p.negatives,
-        seed=cfg.seed,
-        labels_path=run_dir / "labels.pt",
-        val_share=p.val_share,
-    )
-    module = ProposerModule(
-        world_model,
-        horizon=cfg.planner.horizon,
-        latent=p.latent,
-        beta_max=p.beta_max,
-        contrastive_weight=p.contrastive_weight,
-        tau=p.tau,
-        lr=p.lr,
-        max_steps=p.steps,
-    )
-    trainer = L.Trainer(
-        accelerator=cfg.trainer.accelerator,
-        devices=cfg.trainer.devices,
-        max_steps=p.steps,
-        default_root_dir=str(run_dir),
-        logger=make_logger(cfg, run_dir, "proposer"),
-        enable_checkpointing=False,
-        enable_model_summary=False,
-        num_sanity_val_steps=0,
-    )
-    trainer.fit(module, datamodule=data)
-    trainer.save_checkpoint(run_dir / "proposer.ckpt")
-    validation = {
-        name.split("/", 1)[1]: float(value)
-        for name, value in trainer.callback_metrics.items()
-        if name.startswith("proposer/val_")
-    }
-    return {"states": p.states, "steps": p.steps, **validation}
 
 
 BOOKKEEPING = frozenset({"config.yaml", "done.json", "summary.json", ".lock"})
@@ -225,7 +50,8 @@ UNHASHED_KEYS = ("train.workers",)
 def stage_dirs(cfg: DictConfig) -> list[tuple[str, Stage, Path]]:
     """Each stage of ``cfg.agent.stages`` with its cache directory
     ``cache_dir/<stage>/<hash>``: the hash of its config keys (less ``UNHASHED_KEYS``), of its
-    code (the ``code_fingerprint`` of the stage's module) and of the stages before it."""
+    code (the ``code_fingerprint`` of the stage's module and of this one, which seeds and runs it)
+    and of the stages before it."""
     chain, out = "", []
     for path in cfg.agent.stages:
         fn = hydra.utils.get_method(path)
@@ -238,7 +64,7 @@ def stage_dirs(cfg: DictConfig) -> list[tuple[str, Stage, Path]]:
         chain = config_hash(
             {"stage": path, "config": values, "after": chain},
             drop=tuple(f"config.{key}" for key in UNHASHED_KEYS),
-            code=code_fingerprint((fn.__module__,)),
+            code=code_fingerprint((__name__, fn.__module__)),
         )
         out.append((stage_name(path), fn, Path(cfg.cache_dir) / stage_name(path) / chain))
     return out

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
-from rawmpc_lit.fingerprint import closure, code_fingerprint
+from rawmpc_lit.fingerprint import SOURCE_ROOT, closure, code_fingerprint
 
 PACKAGE_FILES = {
     "pkg/__init__.py": "",
@@ -76,9 +77,44 @@ def test_only_a_code_change_in_the_closure_changes_the_fingerprint(tmp_path) -> 
 
 
 def test_training_and_results_code_hold_what_they_compute_with_but_not_the_reports() -> None:
-    training = closure(["rawmpc_lit.train"])
+    training = closure(["rawmpc_lit.stages.world_model"])
     assert {"rawmpc_lit.models.world_model", "rawmpc_lit.env.scenarios"} <= set(training)
     assert not {"rawmpc_lit.report", "rawmpc_lit.eval.table"} & set(training)
     results = set(closure(["rawmpc_lit.eval.runner"]))  # what computes an evaluation's results
     assert {"rawmpc_lit.eval.routes", "rawmpc_lit.eval.pdms", "rawmpc_lit.eval.events"} <= results
     assert not {"rawmpc_lit.eval.table", "rawmpc_lit.wandb_log", "rawmpc_lit.report"} & results
+
+
+PROPOSER_CODE = {"rawmpc_lit.models.proposer", "rawmpc_lit.lit.proposer_module"}
+WORLD_MODEL_STAGE = "rawmpc_lit.stages.world_model"
+PROPOSER_STAGE = "rawmpc_lit.stages.proposer"
+
+
+def test_each_training_stage_holds_its_own_code_and_not_the_other_stages() -> None:
+    world_model = set(closure([WORLD_MODEL_STAGE]))
+    assert "rawmpc_lit.lit.world_model_module" in world_model
+    assert not (PROPOSER_CODE | {PROPOSER_STAGE}) & world_model
+    assert {"rawmpc_lit.lit.world_model_module", *PROPOSER_CODE} <= set(closure([PROPOSER_STAGE]))
+    for baseline in ("rawmpc_lit.agents.bc", "rawmpc_lit.agents.ppo"):
+        held = set(closure([baseline]))
+        assert not {WORLD_MODEL_STAGE, PROPOSER_STAGE, "rawmpc_lit.train", *PROPOSER_CODE} & held
+
+
+def test_an_edit_of_the_proposer_keeps_the_world_models_fingerprint(tmp_path) -> None:
+    def fingerprints(name: str, **edits: str) -> dict[str, str]:
+        """Each stage's fingerprint in a copy of the package (fingerprints are cached per root)
+        whose modules ``edits`` (``models__proposer``: ``models/proposer.py``) gain one line."""
+        root = tmp_path / name
+        shutil.copytree(SOURCE_ROOT / "rawmpc_lit", root / "rawmpc_lit")
+        for module, line in edits.items():
+            path = root / "rawmpc_lit" / f"{module.replace('__', '/')}.py"
+            path.write_text(f"{path.read_text()}\n{line}\n")
+        return {m: code_fingerprint((m,), root) for m in (WORLD_MODEL_STAGE, PROPOSER_STAGE)}
+
+    base = fingerprints("base")
+    proposer = fingerprints("proposer_edit", models__proposer="LATENT_SCALE = 2.0")
+    assert proposer[WORLD_MODEL_STAGE] == base[WORLD_MODEL_STAGE]
+    assert proposer[PROPOSER_STAGE] != base[PROPOSER_STAGE]
+    world_model = fingerprints("world_model_edit", models__world_model="STEP_SCALE = 2.0")
+    assert world_model[WORLD_MODEL_STAGE] != base[WORLD_MODEL_STAGE]
+    assert world_model[PROPOSER_STAGE] != base[PROPOSER_STAGE]

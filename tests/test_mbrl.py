@@ -151,7 +151,7 @@ def test_the_steps_follow_the_scale_preset(tmp_path) -> None:
     for scale, steps in (("smoke", 3), ("laptop", 60)):
         cfg = train_cfg(tmp_path, f"scale={scale}")
         assert cfg.agent.steps == steps == cfg.imagination.steps
-        assert cfg.agent.stages[0] == "rawmpc_lit.train.world_model_stage"
+        assert cfg.agent.stages[0] == "rawmpc_lit.stages.world_model.world_model_stage"
 
 
 @pytest.mark.slow

@@ -17,10 +17,12 @@ from hydra import compose, initialize_config_dir
 from rawmpc_lit.agents.loading import random_candidate_agent, rawmpc_agent
 from rawmpc_lit.env import make_env
 from rawmpc_lit.env.raster import OBSTACLE
+from rawmpc_lit.env_configs import extra_scenarios
 from rawmpc_lit.eval import selection
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
-from rawmpc_lit.train import data_module, extra_scenarios, run, set_threads, world_model_module
+from rawmpc_lit.stages.world_model import data_module, world_model_module
+from rawmpc_lit.train import run, set_threads
 
 
 def smoke_cfg(run_dir: Path, *overrides: str):

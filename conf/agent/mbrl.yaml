@@ -4,7 +4,7 @@
 agent:
   name: mbrl
   stages:               # python -m rawmpc_lit.train runs these in order: fn(cfg, run_dir)
-    - rawmpc_lit.train.world_model_stage
+    - rawmpc_lit.stages.world_model.world_model_stage
     - rawmpc_lit.lit.imagination_module.train_mbrl
   build: rawmpc_lit.agents.mbrl.build_mbrl        # fn(cfg, run_dir) -> Agent
   steps: ${imagination.steps}      # optimisation steps, sized by the scale preset

@@ -3,8 +3,8 @@
 agent:
   name: rawmpc_nowarmup
   stages:
-    - rawmpc_lit.train.world_model_stage
-    - rawmpc_lit.train.proposer_stage
+    - rawmpc_lit.stages.world_model.world_model_stage
+    - rawmpc_lit.stages.proposer.proposer_stage
   build: rawmpc_lit.agents.loading.build_rawmpc
   replan_every: 1
 train:

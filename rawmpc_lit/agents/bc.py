@@ -37,9 +37,9 @@ from torch.utils.data import DataLoader, RandomSampler, TensorDataset
 from rawmpc_lit.env.action import ACTION_HIGH, ACTION_LOW
 from rawmpc_lit.env.collector import ParallelCollector, Policy, Scenario, worker_layout
 from rawmpc_lit.env.raster import DEFAULT_SENSOR
+from rawmpc_lit.env_configs import extra_scenarios
 from rawmpc_lit.models.encoders import EGO_FEATURES, ego_features
-from rawmpc_lit.stages import stage
-from rawmpc_lit.train import extra_scenarios, make_logger
+from rawmpc_lit.stages import make_logger, stage
 
 CHUNK_STEPS = 256
 """Vector steps per collection call: the collector keeps a whole call's frames (``seg`` too) in

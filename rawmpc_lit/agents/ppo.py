@@ -47,8 +47,8 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 from rawmpc_lit.agents.bc import DrivingEncoder
 from rawmpc_lit.env.collector import default_workers, scenario_per_env
 from rawmpc_lit.env.registry import make_env
-from rawmpc_lit.stages import stage
-from rawmpc_lit.train import extra_scenarios, make_logger
+from rawmpc_lit.env_configs import extra_scenarios
+from rawmpc_lit.stages import make_logger, stage
 
 POLICY_KEYS = ("bev", "ego")
 """The observation entries an agent may read."""

@@ -40,8 +40,7 @@ from rawmpc_lit.models.decoders import EGO_TARGET_SCALES
 from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.cost import risk_aware_cost
 from rawmpc_lit.planning.predictors import History
-from rawmpc_lit.stages import stage
-from rawmpc_lit.train import make_logger
+from rawmpc_lit.stages import make_logger, stage
 
 
 def lambda_returns(

@@ -1,5 +1,9 @@
 """Training stages: functions ``fn(cfg, stage_dir) -> stats`` that ``python -m rawmpc_lit.train``
-runs in order (``agent.stages``), each declaring the config keys its artifacts depend on."""
+runs in order (``agent.stages``), each declaring the config keys its artifacts depend on.
+
+Each stage lives in a module of its own (RaWMPC's here, the baselines' beside their agents): the
+stage's cache key holds the code fingerprint of its module's closure, so a module that imports only
+what its stage runs keeps an edit of one stage from retraining the others."""
 
 from __future__ import annotations
 
@@ -9,6 +13,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import hydra
 from omegaconf import DictConfig
 
 Stage = Callable[[DictConfig, Path], dict[str, Any] | None]
@@ -36,3 +41,9 @@ def exclusive(stage_dir: Path) -> Iterator[None]:
             yield
         finally:
             fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def make_logger(cfg: DictConfig, run_dir: Path, name: str):
+    """``cfg.logger`` (CSV or W&B) writing a stage's training curves under ``run_dir``, as
+    version ``name``."""
+    return hydra.utils.instantiate(cfg.logger, save_dir=str(run_dir), version=name)
