@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import math
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -241,24 +242,41 @@ def flat_columns(frame: pd.DataFrame) -> pd.DataFrame:
 PANELS_PER_ROW = 4
 """Metric panels side by side in an ablation's figure; more wrap onto further rows."""
 
+LABEL_CHARACTERS = 24
+"""Row labels wrap at this width, on the left of each row of panels."""
+
 
 def plot(table: pd.DataFrame, ablation: DictConfig, path: Path) -> Path:
+    """Each metric in a panel: one line per row of the ablation (the same order in every panel,
+    labelled on the left), its mean and 95% interval, and the paper's value where it has one."""
     metrics = list(ablation.metrics)
+    labels = list(dict.fromkeys(table["label"]))
     columns = min(len(metrics), PANELS_PER_ROW)
     rows = -(-len(metrics) // columns)
-    fig, axes = plt.subplots(rows, columns, figsize=(3.2 * columns, 3.0 * rows), squeeze=False)
+    panel_height = 0.9 + 0.32 * len(labels)
+    fig, axes = plt.subplots(
+        rows,
+        columns,
+        figsize=(2.2 + 2.6 * columns, 0.5 + panel_height * rows),
+        squeeze=False,
+        sharey=True,
+    )
     for ax in axes.flat[len(metrics) :]:
         ax.set_visible(False)
+    y = np.arange(len(labels))
     for ax, column in zip(axes.flat, metrics, strict=False):
-        part = table[table.metric == column]
-        x = np.arange(len(part))
+        part = table[table.metric == column].set_index("label").reindex(labels)
         err = np.vstack([part["mean"] - part["low"], part["high"] - part["mean"]])
-        ax.errorbar(x, part["mean"], yerr=np.nan_to_num(err), fmt="o", capsize=4, label="ours")
+        ax.errorbar(part["mean"], y, xerr=np.nan_to_num(err), fmt="o", capsize=3, label="ours")
         if part["paper"].notna().any():
-            ax.plot(x, part["paper"], "x", color="crimson", label="paper")
-        ax.set_xticks(x, part["label"], rotation=30, fontsize=8)
+            ax.plot(part["paper"], y, "x", color="crimson", label="paper")
+            ax.legend(fontsize=7)
         ax.set_title(column, fontsize=9)
-        ax.legend(fontsize=7)
+        ax.tick_params(labelsize=8)
+        ax.grid(axis="x", alpha=0.3)
+    wrapped = [textwrap.fill(str(label), LABEL_CHARACTERS) for label in labels]
+    axes[0, 0].set_yticks(y, wrapped)
+    axes[0, 0].set_ylim(len(labels) - 0.5, -0.5)  # the first row on top
     fig.suptitle(f"{ablation.name} ({source(ablation)}): mean and 95% interval")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

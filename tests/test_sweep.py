@@ -136,12 +136,18 @@ def fake_metric_runs(
 def test_a_figure_of_many_metrics_wraps_its_panels_onto_rows(tmp_path) -> None:
     eight = "Collision,RC,DS,any_collision/recall,any_collision/precision,any_collision/auroc,"
     eight += "any_collision/auroc_k1,any_collision/auroc_k3"
-    cfg = sweep_cfg("ablation=quality", f"ablation.metrics=[{eight}]")  # two rows of four panels
     runs = fake_metric_runs({"rawmpc": [[0, 1], [1, 1], [0, 0]]}, "collision")
-    path = report.plot(report.build_table(cfg.ablation, runs), cfg.ablation, tmp_path / "q.png")
-    height, width, _ = plt.imread(path).shape
-    assert len(cfg.ablation.metrics) == 8 and report.PANELS_PER_ROW == 4
-    assert (width, height) == (round(3.2 * 4 * 110), round(3.0 * 2 * 110))  # at 110 dpi
+
+    def size(metrics: str) -> tuple[int, int]:
+        cfg = sweep_cfg("ablation=quality", f"ablation.metrics=[{metrics}]")
+        table = report.build_table(cfg.ablation, runs)
+        height, width, _ = plt.imread(report.plot(table, cfg.ablation, tmp_path / "q.png")).shape
+        return width, height
+
+    assert report.PANELS_PER_ROW == 4
+    (width_4, height_4), (width_8, height_8) = size(eight.rsplit(",", 4)[0]), size(eight)
+    assert width_8 == width_4  # four panels side by side in both
+    assert height_8 > 1.5 * height_4  # a second row of panels below the first
 
 
 def test_cells_average_over_seeds_and_pair_differences_by_seed() -> None:
