@@ -4,11 +4,11 @@ From the sweep's results store (``sweep_dir/results.sqlite``) it writes ``report
 ``.tex`` (booktabs through pandas' Styler: the best value bold, the delta to the default row
 beside each value) and ``.csv``, and ``reports/figures/<name>.png`` (each metric per row with its
 95% interval). Every value is the mean over seeds with the Student-t 95% interval over the
-seeds' means (clipped to the metric's range) and ``n`` seeds (with one seed, the interval is over
-that seed's routes). The paper's number stands beside ours, and each claim of
-``ablations/<name>.yaml`` gets a verdict decided by the interval of the difference (paired by
-seed): reproduced (above 0 for every comparison), contradicted (below 0 for one) or
-inconclusive.
+seeds' means (clipped to the metric's range) and ``n`` seeds (with one seed, or seeds that all
+reproduced one run, the interval is over that run's routes). The paper's number stands beside
+ours, and each claim of ``ablations/<name>.yaml`` gets a verdict decided by the interval of the
+difference (paired by seed): reproduced (above 0 for every comparison), contradicted (below 0
+for one) or inconclusive.
 """
 
 from __future__ import annotations
@@ -88,8 +88,19 @@ class Cell:
     """Seeds (or, with one seed, items)."""
 
 
+def replicates(runs: dict[int, pd.DataFrame]) -> bool:
+    """Whether every seed's run has the same value of every metric on every item (an agent that
+    neither trains nor draws at random, such as the rule-based driver, gives one run per seed)."""
+    tables = [by_item(run) for run in runs.values()]
+    return len(tables) >= 2 and all(t.equals(tables[0]) for t in tables[1:])
+
+
 def cell(runs: dict[int, pd.DataFrame], column: str) -> Cell:
-    """Mean over seeds with the interval over seeds (over items when there is one seed)."""
+    """Mean over seeds with the interval over seeds; over items when there is one seed, or when
+    the seeds are ``replicates`` of one run (whose spread over seeds, zero, says nothing of how
+    far its mean could lie from the agent's)."""
+    if replicates(runs):
+        runs = dict([next(iter(runs.items()))])
     per_seed = np.array([seed_value(run, column) for run in runs.values()])
     per_seed = per_seed[np.isfinite(per_seed)]
     if len(per_seed) >= 2:
@@ -297,8 +308,8 @@ def markdown(table: pd.DataFrame, claims: list[dict], ablation: DictConfig) -> s
         f"# {spec.get('title', ablation.name)} ({source(ablation)})",
         "",
         f"Ours: mean [95% interval] over seeds ({'/'.join(map(str, seeds))} per row; with one"
-        " seed, over its routes), the delta to the default row"
-        f" `{ablation.default}` in brackets, the best value bold. Paper: "
+        " seed, or seeds that all reproduced one run, over its routes), the delta to the default"
+        f" row `{ablation.default}` in brackets, the best value bold. Paper: "
         f"{spec.get('paper_setting', 'the paper')}.",
         "",
         flat_columns(wide_strings(table, ablation, latex=False)).to_markdown(),

@@ -163,6 +163,20 @@ def test_cells_average_over_seeds_and_pair_differences_by_seed() -> None:
     assert single.n == 3 and single.low < 90 < single.high  # one seed: over its routes
 
 
+def test_seeds_that_reproduce_one_run_count_as_one_seed() -> None:
+    same = report.cell(fake_runs({"idm": [[80, 90, 100]] * 3})["idm"], "DS")
+    one = report.cell(fake_runs({"idm": [[80, 90, 100]]})["idm"], "DS")
+    assert (same.mean, same.low, same.high, same.n) == (one.mean, one.low, one.high, 3)
+    assert same.low < 90 < same.high  # over the routes, not the zero-width spread of the seeds
+    # Seeds with equal means but different routes are seeds: the interval stays over them.
+    swapped = report.cell(fake_runs({"a": [[80, 100], [100, 80]]})["a"], "DS")
+    assert swapped.low == swapped.high == 90
+    # A paired difference still pairs the replicates with the other row's seeds.
+    runs = fake_runs({"idm": [[80, 90]] * 3, "b": [[70, 80], [50, 60], [60, 70]]})
+    mean, low, high = report.difference(runs["idm"], runs["b"], "DS")
+    assert mean == pytest.approx(20) and low < 20 < high
+
+
 def test_a_report_shows_each_run_as_its_last_command_evaluated_it(tmp_path) -> None:
     store = ResultStore(tmp_path / "r.sqlite")
     for config, ds in (("lambda30", 50.0), ("lambda90", 20.0)):  # one sweep dir, two commands
