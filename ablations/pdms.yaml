@@ -8,7 +8,8 @@ notes: >-
   for the IL scheme (DrivingGPT ... GoalFlow, PDMS 82.4-90.3) and ppo/mbrl for RL (the paper has only
   DriveDPO, IL & RL, PDMS 90.0); they are different methods, so no paper numbers are copied for them.
   The oracle is EP's reference planner with other random candidates (seeded by the training seed,
-  the reference by the route), so its EP is near 1 but not 1; it has no paper row. The paper prints every column in percent; our store keeps PDMS and sub-scores in [0, 1] (x100 to
+  the reference by the route), so its EP is near 1 but not 1; it has no paper row. The paper
+  prints every column in percent; our store keeps PDMS and sub-scores in [0, 1] (x100 to
   compare). Our states are 4 per scenario x 8 highway-env scenarios, not NAVSIM's real-world logs,
   so only the ranking is comparable, not the absolute level.
 paper:

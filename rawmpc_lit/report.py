@@ -100,7 +100,8 @@ def cell(runs: dict[int, pd.DataFrame], column: str) -> Cell:
     the seeds are ``replicates`` of one run (whose spread over seeds, zero, says nothing of how
     far its mean could lie from the agent's)."""
     if replicates(runs):
-        runs = dict([next(iter(runs.items()))])
+        first = min(runs)
+        runs = {first: runs[first]}
     per_seed = np.array([seed_value(run, column) for run in runs.values()])
     per_seed = per_seed[np.isfinite(per_seed)]
     if len(per_seed) >= 2:
