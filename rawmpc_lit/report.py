@@ -85,7 +85,7 @@ class Cell:
     low: float
     high: float
     n: int
-    """Seeds (or, with one seed, items)."""
+    """Seeds (or, with one seed or ``replicates``, items)."""
 
 
 def replicates(runs: dict[int, pd.DataFrame]) -> bool:
