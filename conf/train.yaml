@@ -32,6 +32,7 @@ train:
   eps2: [0.0, 0.3]
   envs: 2               # envs the collection steps in lock-step (env i seeded seed + i)
   workers: null         # processes that step them (null: one per core): RaWMPC's and BC's collection uses at most this many, PPO one per env unless 1; how fast, never what is collected, so in no stage's hash
+  branch_rate: 0.0      # ours (0: the paper): chance per segment start of a counterfactual branch (the same state under a contrasting candidate, in a copy of the env; ~H frames out of the budget)
   extra_scenarios: []   # conf/env names whose routes the collection mixes in beside env's (env i of the batch drives scenario i mod 1+len), seen through env's sensor and weather
   lr: 1.0e-4
   lr_min: 1.0e-5

@@ -125,3 +125,42 @@ def test_the_observation_that_ends_an_episode_is_kept() -> None:
     final = rollout.final_obs[(2, 0)]
     assert final["ego"][1] > rollout.obs["ego"][2, 0, 1]  # it lies beyond the last stored frame
     assert rollout.obs["ego"][3, 0, 1] == 0.0  # and the next frame starts a new route
+
+
+class BranchingPolicy:
+    """Drives a constant action and, at step 0, asks for a branch of env 0 under ``plan``."""
+
+    def __init__(self, action: np.ndarray, plan: np.ndarray) -> None:
+        self.action, self.plan, self.calls = action, plan, 0
+        self.branch_requests: dict[int, np.ndarray] = {}
+
+    def __call__(self, obs, info) -> np.ndarray:
+        self.branch_requests = {0: self.plan} if self.calls == 0 else {}
+        self.calls += 1
+        return np.broadcast_to(self.action, (len(obs["ego"]), 3)).copy()
+
+
+def test_a_branch_repeats_what_its_env_does_under_the_same_plan_and_leaves_it_alone() -> None:
+    config = {"vehicles_count": 8}
+    action = np.array([0.0, 0.6, 0.0], np.float32)
+    same = BranchingPolicy(action, np.tile(action, (3, 1)))
+    swerve = BranchingPolicy(action, np.tile(np.array([0.3, 1.0, 0.0], np.float32), (3, 1)))
+    rollouts = []
+    for policy in (same, constant_policy(action), swerve):
+        with ParallelCollector(
+            "rawmpc/highway-v0", config, num_workers=2, envs_per_worker=1, seed=5
+        ) as c:
+            rollouts.append(c.collect(policy, 4))
+    with_branch, without, swerved = rollouts
+    (branch,) = with_branch.branches
+    assert (branch.t, branch.env) == (0, 0) and branch.actions.shape == (3, 3)
+    assert with_branch.branch_steps == 3 and with_branch.num_steps == 8
+    # The fork carries the traffic's random state: the same plan gives the same frames.
+    for key in ("bev", "ego"):
+        np.testing.assert_array_equal(branch.obs[key], with_branch.obs[key][1:4, 0])
+        np.testing.assert_array_equal(with_branch.obs[key], without.obs[key])
+    np.testing.assert_array_equal(branch.events, with_branch.events[0:3, 0])
+    # Another plan leads elsewhere, and the batch still drives on as if none had run.
+    (other,) = swerved.branches
+    assert np.abs(other.obs["ego"][-1] - branch.obs["ego"][-1]).max() > 0.1
+    np.testing.assert_array_equal(swerved.obs["bev"], without.obs["bev"])

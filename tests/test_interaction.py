@@ -148,3 +148,61 @@ def test_the_collecting_agent_advances_the_schedule_as_it_collects() -> None:
         assert actions.shape == (3, 3)
     assert agent.progress == pytest.approx(0.5 + 4 * 3 * 0.01)
     assert sum(agent.mode_counts.values()) == 3 * 2  # one draw per env and segment of 2 steps
+
+
+class RecordingSelection(SoftSelection):
+    """Soft selection that notes the mode of every draw and the candidate it picked."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        object.__setattr__(self, "draws", [])
+
+    def select(self, costs, mode, degenerate, rng) -> int:
+        chosen = super().select(costs, mode, degenerate, rng)
+        self.draws.append((mode, chosen, costs.copy()))
+        return chosen
+
+
+@pytest.mark.parametrize(
+    ("eps2", "executed", "contrast"), [(0.0, "good", "bad"), (1.0, "bad", "good")]
+)
+def test_branches_run_a_candidate_of_the_contrasting_mode_from_the_same_state(
+    eps2: float, executed: str, contrast: str
+) -> None:
+    from helpers import preset
+
+    from rawmpc_lit.agents.interaction import RiskAwareInteraction
+    from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
+    from rawmpc_lit.models import WorldModel
+
+    model = WorldModel(preset("smoke"))
+    obs = {"bev": np.zeros((2, *BEV_SHAPE), np.float32), "ego": np.zeros((2, 7), np.float32)}
+    selection = RecordingSelection()
+    agent = RiskAwareInteraction(
+        model, DEFAULT_EVENT_WEIGHTS, horizon=2, num_samples=12,
+        schedule=EpsilonSchedule(0.0, 0.0, eps2, eps2), selection=selection, branch_probability=1.0,
+    )  # fmt: skip
+    for step in range(4):
+        actions = agent(obs, {"time": np.full(2, 0.5 * step)})
+        # A branch per env at each segment start (every 2 steps), none in between.
+        assert sorted(agent.branch_requests) == ([0, 1] if step % 2 == 0 else [])
+        for env, plan in agent.branch_requests.items():
+            assert plan.shape == (2, 3)
+            assert not np.allclose(plan[0], actions[env])  # 12 candidates: the pools are apart
+    modes = [mode for mode, _, _ in selection.draws]
+    assert modes == [executed, contrast] * 4  # 2 envs x 2 segments, each draw then its contrast
+    for mode, chosen, costs in selection.draws:
+        ranked = np.argsort(costs)
+        pool = ranked[:5] if mode == "good" else ranked[-5:]
+        assert chosen in pool
+    assert agent.mode_counts[f"branch_{contrast}"] == 4
+
+    # Without branches, the draws are the paper's: the same plans, seed for seed.
+    plain, zero = (
+        RiskAwareInteraction(model, DEFAULT_EVENT_WEIGHTS, horizon=2, num_samples=12, seed=3, **kw)
+        for kw in ({}, {"branch_probability": 0.0})
+    )
+    for step in range(3):
+        info = {"time": np.full(2, 0.5 * step)}
+        np.testing.assert_array_equal(plain(obs, info), zero(obs, info))
+        assert zero.branch_requests == {}

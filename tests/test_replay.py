@@ -140,3 +140,46 @@ def test_full_windows_are_unmasked() -> None:
     assert buffer.sample(20, 6, np.random.default_rng(0))["mask"].all()
     with pytest.raises(ValueError, match="padded_history"):
         buffer.sample(2, 6, np.random.default_rng(0), padded_history=7)
+
+
+def test_a_branch_is_stored_as_its_own_episode_after_the_history_it_starts_from() -> None:
+    from rawmpc_lit.env.collector import Branch, Rollout
+    from rawmpc_lit.lit.interaction_data import add_rollout
+
+    shape = (2, 4, 4)
+
+    def obs(markers: list[float]) -> dict[str, np.ndarray]:
+        ego = np.zeros((len(markers), 7), np.float32)
+        ego[:, 0] = markers
+        return {
+            "bev": np.zeros((len(markers), *shape)),
+            "seg": np.zeros((len(markers), 4, 4)),
+            "ego": ego,
+        }
+
+    main = {key: value[:, None] for key, value in obs([0, 1, 2, 3]).items()}  # 4 steps, 1 env
+    actions = np.arange(4, dtype=np.float32)[:, None, None] * np.ones((1, 1, 3), np.float32)
+    events = np.zeros((4, 1, 4), np.float32)
+    events[2, 0, 1] = 1.0  # on the way into frame 3
+    final = {key: value[0] for key, value in obs([1.5]).items()}  # step 1 ends an episode
+    branch_events = np.array([[0, 0, 0, 0], [1, 0, 0, 0]], np.float32)
+    branch = Branch(3, 0, obs([10, 11]), np.full((2, 3), 7.0, np.float32), branch_events)
+    rollout = Rollout(
+        main, actions, np.zeros((4, 1)), np.zeros((4, 1), bool), np.zeros((4, 1), bool),
+        events, final_obs={(1, 0): final}, branches=[branch],
+    )  # fmt: skip
+    buffer = ReplayBuffer(20, shape)
+    next_id = add_rollout(buffer, rollout, np.array([0]), 1, warmup=False, history=3)
+    assert next_id == 3 and len(buffer) == 4 + 3 + 2  # branch, episode 0 with its end, then 2
+    n = len(buffer)
+    stored, ego, into = buffer.episode[:n], buffer.ego[:n, 0], buffer.events[:n]
+    # History 3 reaches back to frame 1, but the episode ending there is left out.
+    np.testing.assert_array_equal(ego[stored == 1], [2, 3, 10, 11])
+    np.testing.assert_array_equal(buffer.actions[:n][stored == 1, 0], [2, 7, 7, 0])
+    np.testing.assert_array_equal(into[stored == 1], [[0, 0, 0, 0], [0, 1, 0, 0], *branch_events])
+    np.testing.assert_array_equal(ego[stored == 0], [0, 1, 1.5])
+    np.testing.assert_array_equal(ego[stored == 2], [2, 3])
+    windows = buffer.sample(50, 3, np.random.default_rng(0), padded_history=2)
+    markers = windows["ego"][..., 0].numpy()
+    crossing = (markers >= 10).any(axis=1) & np.isin(markers, [0, 1, 1.5]).any(axis=1)
+    assert not crossing.any() and (markers >= 10).any()

@@ -267,3 +267,36 @@ def test_concurrent_runs_of_one_config_train_each_stage_once(tmp_path) -> None:
         assert (trained, cached) == (1, 1), stage
     ckpts = {(tmp_path / f"run{i}" / "proposer.ckpt").resolve() for i in range(2)}
     assert len(ckpts) == 1
+
+
+def test_counterfactual_branches_come_out_of_the_online_budget(tmp_path) -> None:
+    from rawmpc_lit.stages.world_model import interaction_policy
+
+    cfg = smoke_cfg(tmp_path / "run", "train.branch_rate=1.0")  # 144 online frames, 72 an epoch
+    data, module = data_module(cfg), world_model_module(cfg)
+    data.show_progress = False
+    policy = interaction_policy(cfg, module)
+    rollout = data.collect_online(policy)
+    # Half of the epoch's frames drive the batch (18 steps of 2 envs); every segment start (every
+    # H = 3 steps of an episode) branches, with probability 1.
+    starts = sum(policy.mode_counts[m] for m in ("rand", "bad", "good"))
+    assert rollout.num_steps == 36 and len(rollout.branches) == starts >= 12
+    assert sum(policy.mode_counts[m] for m in ("branch_bad", "branch_good")) == starts
+    assert starts <= rollout.branch_steps <= 3 * starts
+    assert data.collected == {"warmup": 0, "online": 36 + rollout.branch_steps,
+                              "branches": rollout.branch_steps}  # fmt: skip
+    n = len(data.buffer)
+    episode, step = data.buffer.episode[:n], data.buffer.step[:n]
+
+    def stored_as_an_episode(branch) -> bool:  # its history, then the branch, and nothing else
+        for slot in np.flatnonzero((data.buffer.ego[:n] == branch.obs["ego"][-1]).all(axis=1)):
+            length = step[slot] + 1
+            if (episode == episode[slot]).sum() == length and (
+                len(branch.actions) + 1 <= length <= len(branch.actions) + cfg.model.history
+            ):
+                return True
+        return False
+
+    assert all(stored_as_an_episode(branch) for branch in rollout.branches)
+    data.collect_online(policy)
+    assert data.collected["online"] >= 0.75 * data.online_budget

@@ -5,6 +5,12 @@ A policy for ``ParallelCollector``: at the start of each segment of ``H`` steps 
 ``num_samples`` smooth candidates, ranks them with the current world model's cost (Eq. 6) and
 softly selects one to execute for the whole segment. ``rand`` needs no ranking, so the world model
 only runs for the other modes.
+
+Counterfactual branches (ours; ``branch_probability``, 0 in the paper): at a segment start, with
+this probability, the agent also asks the collector to run another of the same candidates from
+the same state in a copy of the env, drawn in the contrasting mode (``bad`` if the executed one
+is ``rand`` or ``good``; ``good`` if it is ``bad``). The buffer then holds one state under two
+actions, a risky and a safer one: what tells the event head *which* action collides.
 """
 
 from __future__ import annotations
@@ -36,7 +42,10 @@ class RiskAwareInteraction:
         selection: SoftSelection | None = None,
         sampler: CandidateSampler | None = None,
         seed: int = 0,
+        branch_probability: float = 0.0,
     ) -> None:
+        if not 0.0 <= branch_probability <= 1.0:
+            raise ValueError(f"branch_probability must be in [0, 1], got {branch_probability}")
         self.predictor = LearnedPredictor(model)
         self.weights = dict(weights)
         self.horizon, self.num_samples, self.sampling = horizon, num_samples, sampling
@@ -50,12 +59,16 @@ class RiskAwareInteraction:
         """How much ``progress`` advances per collected frame (1 / online budget), so that the
         schedule moves on within a collection too."""
         self.mode_counts: Counter[str] = Counter()
+        self.branch_probability = branch_probability
+        self.branch_requests: dict[int, np.ndarray] = {}
+        """``env -> plan`` of the branches asked for at the last call (read by the collector)."""
         self._history: HistoryTracker | None = None
         self._plans: np.ndarray | None = None
         self._step: np.ndarray | None = None
 
     def __call__(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
         n = len(obs["ego"])
+        self.branch_requests = {}
         new_episode = np.asarray(info["time"]) == 0.0
         if self._history is None or self._history.num_envs != n:
             self._history = HistoryTracker(n, self.predictor.model.cfg.history)
@@ -80,7 +93,10 @@ class RiskAwareInteraction:
         candidates = np.stack(
             [self.sampler.sample(self.num_samples, self.horizon, self.rng) for _ in envs]
         )
-        ranked = [i for i, mode in enumerate(modes) if mode != "rand"]
+        branching = np.zeros(len(envs), dtype=bool)
+        if self.branch_probability > 0:  # no draw otherwise: the paper's stream stays as it is
+            branching = self.rng.random(len(envs)) < self.branch_probability
+        ranked = [i for i, mode in enumerate(modes) if mode != "rand" or branching[i]]
         costs = np.zeros((len(envs), self.num_samples))
         if ranked:
             history = self._history.batch(envs[ranked])
@@ -94,3 +110,8 @@ class RiskAwareInteraction:
             degenerate = self.sampler.degenerate(candidates[row])
             chosen = self.selection.select(costs[row], mode, degenerate, self.rng)
             self._plans[env] = candidates[row, chosen]
+            if branching[row]:
+                contrast = "good" if mode == "bad" else "bad"
+                other = self.selection.select(costs[row], contrast, degenerate, self.rng)
+                self.branch_requests[int(env)] = candidates[row, other]
+                self.mode_counts[f"branch_{contrast}"] += 1

@@ -26,7 +26,11 @@ from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.env.registry import make_env
 
 Policy = Callable[[dict[str, np.ndarray], dict[str, Any]], np.ndarray]
-"""Maps the batched observation and info of the previous step to a ``(num_envs, 3)`` action."""
+"""Maps the batched observation and info of the previous step to a ``(num_envs, 3)`` action.
+
+A policy may also ask for counterfactual branches: after each call, its ``branch_requests``
+(``env -> (H, 3)`` plan, if it has the attribute) are run from the state that action is taken in,
+in a copy of that env (``Branch``), before the batch steps on."""
 
 
 def default_workers() -> int:
@@ -85,9 +89,11 @@ class EnvGroup(gym.Env):
     observation that ended an episode, only present on such steps) is kept: it holds the outcome.
     """
 
-    def __init__(self, env_fns: list[Callable[[], gym.Env]]) -> None:
+    def __init__(self, env_fns: list[Callable[[], gym.Env]], first_env: int = 0) -> None:
+        """``first_env``: the index of the first member in the collector's flat batch."""
         # No copy: the worker writes the batch into shared memory straight away.
         self.members = SyncVectorEnv(env_fns, copy=False, autoreset_mode=AutoresetMode.SAME_STEP)
+        self.first_env = first_env
         self.observation_space = self.members.observation_space
         self.action_space = self.members.action_space
 
@@ -101,6 +107,33 @@ class EnvGroup(gym.Env):
         info = _without_masks(info)
         info.update(group_reward=reward, group_terminated=terminated, group_truncated=truncated)
         return obs, 0.0, False, False, info
+
+    def branch(self, plans: np.ndarray, active: np.ndarray) -> list[dict[str, np.ndarray] | None]:
+        """Run each active member's plan (rows of the flat batch's ``plans`` ``(num_envs, H, 3)``)
+        in a fork of it; the members themselves are left as they were. Per member: ``None``, or
+        the branch's frames (``bev``, ``seg``, ``ego``), the ``events`` into each and the
+        ``actions`` that led to them; a branch stops early where its episode would end."""
+        out: list[dict[str, np.ndarray] | None] = []
+        for i, member in enumerate(self.members.envs):
+            row = self.first_env + i
+            if not active[row]:
+                out.append(None)
+                continue
+            sim = member.unwrapped.fork()
+            frames: dict[str, list[np.ndarray]] = {"bev": [], "seg": [], "ego": [], "events": []}
+            for action in plans[row]:
+                obs, _, terminated, truncated, info = sim.step(action)
+                for key in ("bev", "seg", "ego"):
+                    frames[key].append(np.array(obs[key]))
+                frames["events"].append(
+                    np.array([info["events"][name] for name in EVENT_TYPES], dtype=np.float32)
+                )
+                if terminated or truncated:
+                    break
+            branch = {key: np.stack(values) for key, values in frames.items()}
+            branch["actions"] = np.asarray(plans[row, : len(branch["bev"])], dtype=np.float32)
+            out.append(branch)
+        return out
 
     def close(self) -> None:
         self.members.close()
@@ -132,6 +165,19 @@ def _flatten(value: Any, workers: int, group: int) -> Any:
 
 
 @dataclass
+class Branch:
+    """A counterfactual continuation: from the state of step ``t`` of env ``env``, the frames
+    ``obs`` ``(L, ...)`` reached by ``actions`` ``(L, 3)`` in a copy of the env, ``events[k]``
+    on the way into ``obs[k]`` (``L`` at most the plan's length: fewer where it ended)."""
+
+    t: int
+    env: int
+    obs: dict[str, np.ndarray]
+    actions: np.ndarray
+    events: np.ndarray
+
+
+@dataclass
 class Rollout:
     """Steps ``(T, num_envs, ...)``; ``obs[t]`` is what the policy saw choosing ``actions[t]``."""
 
@@ -146,10 +192,16 @@ class Rollout:
     """``(t, env) -> observation`` where step ``t`` ended env's episode (the next ``obs[t + 1]``
     of that env is the first of a new episode)."""
     episode_returns: list[float] = field(default_factory=list)
+    branches: list[Branch] = field(default_factory=list)
 
     @property
     def num_steps(self) -> int:
+        """Environment steps of the batch (the branches' not included)."""
         return int(self.actions.shape[0] * self.actions.shape[1])
+
+    @property
+    def branch_steps(self) -> int:
+        return sum(len(branch.actions) for branch in self.branches)
 
 
 class ParallelCollector:
@@ -182,7 +234,11 @@ class ParallelCollector:
         self.scenarios = [name for name, _ in picked]  # the scenario id of every env
         members = [partial(make_env, name, {**cfg, **(overrides or {})}) for name, cfg in picked]
         groups = [
-            partial(EnvGroup, members[w * envs_per_worker : (w + 1) * envs_per_worker])
+            partial(
+                EnvGroup,
+                members[w * envs_per_worker : (w + 1) * envs_per_worker],
+                first_env=w * envs_per_worker,
+            )
             for w in range(self.num_workers)
         ]
         # ``copy=False``: observations are views of shared memory; ``collect`` copies what it keeps.
@@ -207,9 +263,13 @@ class ParallelCollector:
         actions, rewards, terminated, truncated, events = [], [], [], [], []
         finished: list[float] = []
         final_obs: dict[tuple[int, int], dict[str, np.ndarray]] = {}
+        branches: list[Branch] = []
         grouped = (self.num_workers, self.envs_per_worker, 3)
         for t in tqdm(range(steps), desc="collect", disable=not progress, unit="step"):
             action = np.asarray(policy(self.obs, self.info), dtype=np.float32)
+            requests = getattr(policy, "branch_requests", None)
+            if requests:
+                branches.extend(self._branch(t, requests))
             for key, value in self.obs.items():
                 obs_log[key].append(value.copy())
             obs, _, _, _, info = self.envs.step(action.reshape(grouped))
@@ -237,7 +297,30 @@ class ParallelCollector:
             events=np.stack(events),
             final_obs=final_obs,
             episode_returns=finished,
+            branches=branches,
         )
+
+    def _branch(self, t: int, requests: Mapping[int, np.ndarray]) -> list[Branch]:
+        """Run the requested plans in forks of their envs (every worker at once)."""
+        horizon = {len(plan) for plan in requests.values()}
+        if len(horizon) != 1:
+            raise ValueError(f"branch plans must share one length, got {sorted(horizon)}")
+        plans = np.zeros((self.num_envs, horizon.pop(), 3), dtype=np.float32)
+        active = np.zeros(self.num_envs, dtype=bool)
+        for env, plan in requests.items():
+            plans[env], active[env] = plan, True
+        results = [b for group in self.envs.call("branch", plans, active) for b in group]
+        return [
+            Branch(
+                t,
+                env,
+                {key: result[key] for key in ("bev", "seg", "ego")},
+                result["actions"],
+                result["events"],
+            )
+            for env, result in enumerate(results)
+            if result is not None
+        ]
 
     def close(self) -> None:
         self.envs.close()

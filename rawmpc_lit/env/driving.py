@@ -21,6 +21,7 @@ step (``frames``: x, y, heading, speed, and the mean speed of the vehicles withi
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Mapping
 from dataclasses import asdict
 from typing import Any
@@ -259,6 +260,13 @@ class DrivingScenario(AbstractEnv):
         obs, info = super().reset(seed=seed, options=options)
         info["goal"] = to_frame(*self.start_pose, self.route_tracker.goal).astype(np.float32)
         return obs, info
+
+    def fork(self) -> DrivingScenario:
+        """A deep copy of the scenario, random state included, so that stepping it with the
+        same actions repeats what this one will do; the immutable road geometry and raster
+        tiles are shared."""
+        shared = {id(self.road.network): self.road.network, id(self.tiles): self.tiles}
+        return copy.deepcopy(self, memo=shared)
 
     def expert_action(self) -> np.ndarray:
         """The (steer, throttle, brake) highway-env's IDM/MOBIL driver would apply now."""

@@ -22,6 +22,7 @@ import torch
 from torch.utils.data import DataLoader, IterableDataset
 
 from rawmpc_lit.env.collector import (
+    Branch,
     ParallelCollector,
     Policy,
     Rollout,
@@ -35,15 +36,25 @@ from rawmpc_lit.lit.replay import ReplayBuffer
 
 
 def add_rollout(
-    buffer: ReplayBuffer, rollout: Rollout, episode_ids: np.ndarray, next_id: int, warmup: bool
+    buffer: ReplayBuffer,
+    rollout: Rollout,
+    episode_ids: np.ndarray,
+    next_id: int,
+    warmup: bool,
+    history: int = 1,
 ) -> int:
     """Store a collector rollout as episode pieces; ``episode_ids`` (per env, updated in place)
     continue across calls. Returns the next unused episode id.
 
     The rollout's ``events[t]`` happened on the way into the next frame, so they are stored with
-    it; an episode's final frame comes from ``rollout.final_obs``.
+    it; an episode's final frame comes from ``rollout.final_obs``. Each counterfactual branch is
+    an episode of its own: the ``history`` frames up to its start (fewer at an episode's start),
+    copied from the rollout, then the branch.
     """
     steps, envs = rollout.actions.shape[:2]
+    for branch in rollout.branches:
+        buffer.add(next_id, branch_frames(rollout, branch, history), warmup=warmup)
+        next_id += 1
     for env in range(envs):
         start = 0
         for t in range(steps + 1):
@@ -73,6 +84,26 @@ def add_rollout(
                 next_id += 1
             start = t
     return next_id
+
+
+def branch_frames(rollout: Rollout, branch: Branch, history: int) -> dict[str, np.ndarray]:
+    """The frames of ``branch``'s episode: up to ``history`` frames of its env's episode, ending
+    at the state it starts from (with the actions taken between them and the branch's first),
+    then the branch's own."""
+    t, env = branch.t, branch.env
+    ends = [step for step, e in rollout.final_obs if e == env and step < t]
+    start = max(max(ends, default=-1) + 1, t - history + 1)
+    frames = {
+        key: np.concatenate([rollout.obs[key][start : t + 1, env], branch.obs[key]])
+        for key in ("bev", "seg", "ego")
+    }
+    frames["actions"] = np.concatenate(
+        [rollout.actions[start:t, env], branch.actions, np.zeros((1, 3), np.float32)]
+    )
+    into = np.zeros((t + 1 - start, len(EVENT_TYPES)), dtype=np.float32)
+    into[1:] = rollout.events[start:t, env]  # the first frame shown starts the piece
+    frames["events"] = np.concatenate([into, branch.events])
+    return frames
 
 
 class WindowStream(IterableDataset):
@@ -122,14 +153,20 @@ class InteractionDataModule(L.LightningDataModule):
         seed: int = 0,
         progress: bool = True,
         extra_scenarios: Sequence[Scenario] = (),
+        branch_rate: float = 0.0,
     ) -> None:
         """``num_envs`` envs collect in lock-step, stepped by at most ``num_workers`` processes
         (``worker_layout``: the processes never change the data). ``extra_scenarios``:
         ``(env_id, config)`` of other scenarios whose routes the collections mix in beside
-        ``env_id``'s (``ParallelCollector``)."""
+        ``env_id``'s (``ParallelCollector``). ``branch_rate``: the expected counterfactual
+        branch frames per online frame of the batch that the policy asks for (its
+        ``branch_probability``); they come out of the budget, so an online collection runs the
+        batch for ``1 / (1 + branch_rate)`` of its frames."""
         super().__init__()
         if not 0.0 <= warmup_ratio < 1.0:
             raise ValueError(f"warmup_ratio must be in [0, 1), got {warmup_ratio}")
+        if not 0.0 <= branch_rate <= 1.0:
+            raise ValueError(f"branch_rate must be in [0, 1], got {branch_rate}")
         if budget < 1 or epochs < 1:
             raise ValueError("budget and epochs must be >= 1")
         self.env_id, self.env_config = env_id, dict(env_config)
@@ -137,7 +174,7 @@ class InteractionDataModule(L.LightningDataModule):
         self.budget, self.warmup_ratio, self.epochs = budget, warmup_ratio, epochs
         self.steps_per_epoch, self.batch_size = steps_per_epoch, batch_size
         self.num_workers, self.envs_per_worker = worker_layout(num_envs, num_workers)
-        self.seed, self.show_progress = seed, progress
+        self.seed, self.show_progress, self.branch_rate = seed, progress, branch_rate
         self.extra_scenarios = [(name, dict(config)) for name, config in extra_scenarios]
         self.buffer = ReplayBuffer(
             capacity, RasterSpec.from_config(self.env_config.get("observation", {})).shape
@@ -178,22 +215,29 @@ class InteractionDataModule(L.LightningDataModule):
             overrides={"expert_in_info": expert},
         )
         with collector:
-            steps = math.ceil(frames / collector.num_envs)
-            if not warmup and steps < self.window:
+            share = 1.0 if warmup else 1.0 / (1.0 + self.branch_rate)
+            steps = math.ceil(frames * share / collector.num_envs)
+            nominal = math.ceil(self.online_per_epoch * share / collector.num_envs)
+            if not warmup and nominal < self.window:
                 raise ValueError(
-                    f"an online collection of {frames} frames gives each of the "
-                    f"{collector.num_envs} envs {steps} steps, fewer than one training window "
+                    f"an online collection of {self.online_per_epoch} frames gives each of the "
+                    f"{collector.num_envs} envs {nominal} steps, fewer than one training window "
                     f"({self.window}); raise the budget or lower the epochs"
                 )
             if self._episode_ids is None or len(self._episode_ids) != collector.num_envs:
                 self._episode_ids = self._next_id + np.arange(collector.num_envs)
                 self._next_id += collector.num_envs
             rollout = collector.collect(policy, steps, progress=self.show_progress)
-        self._next_id = add_rollout(self.buffer, rollout, self._episode_ids, self._next_id, warmup)
+        self._next_id = add_rollout(
+            self.buffer, rollout, self._episode_ids, self._next_id, warmup, self.history
+        )
         # A new collector starts new episodes: the next call must not continue these ones.
         self._episode_ids = self._next_id + np.arange(len(self._episode_ids))
         self._next_id += len(self._episode_ids)
         self.collected["warmup" if warmup else "online"] += rollout.num_steps
+        if rollout.branches:  # out of the online budget
+            self.collected["online"] += rollout.branch_steps
+            self.collected["branches"] = self.collected.get("branches", 0) + rollout.branch_steps
         return rollout
 
     def warm_up(self) -> None:
@@ -203,7 +247,7 @@ class InteractionDataModule(L.LightningDataModule):
 
     def collect_online(self, policy: Policy) -> Rollout | None:
         """One epoch's share of online interaction (never beyond the budget)."""
-        remaining = self.online_budget - self.collected["online"]
+        remaining = self.online_budget - self.collected["online"]  # < 0 if branches ran over
         return self._collect(
             policy, min(self.online_per_epoch, remaining), warmup=False, expert=False
         )

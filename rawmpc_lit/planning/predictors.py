@@ -11,7 +11,6 @@ in that frame, so one cost function serves both.
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,7 +72,7 @@ class OraclePredictor:
         heading_change = np.zeros((n, horizon), dtype=np.float32)
         plans = candidates[0].detach().cpu().numpy()
         for i in range(n):
-            sim = self.copy(env)
+            sim = env.fork()
             for k in range(horizon):
                 sim.step(plans[i, k])
                 ego = sim.vehicle
@@ -90,12 +89,6 @@ class OraclePredictor:
             speed=as_tensor(speed),
             heading_change=as_tensor(heading_change),
         )
-
-    @staticmethod
-    def copy(env: DrivingScenario) -> DrivingScenario:
-        """A deep copy of the scenario; the immutable road geometry and raster tiles are shared."""
-        shared = {id(env.road.network): env.road.network, id(env.tiles): env.tiles}
-        return copy.deepcopy(env, memo=shared)
 
     def goal(self, context: DrivingScenario) -> torch.Tensor:
         env = context.unwrapped

@@ -41,6 +41,7 @@ def data_module(cfg: DictConfig) -> InteractionDataModule:
         num_workers=t.workers,
         seed=cfg.seed,
         extra_scenarios=extra_scenarios(cfg),
+        branch_rate=t.branch_rate,
     )
 
 
@@ -55,6 +56,7 @@ def interaction_policy(cfg: DictConfig, module: WorldModelModule) -> RiskAwareIn
         schedule=EpsilonSchedule(*t.eps1, *t.eps2),
         selection=SoftSelection(t.k, t.tau_good, t.tau_bad),
         seed=cfg.seed + module.current_epoch,
+        branch_probability=t.branch_rate,
     )
 
 
