@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 from helpers import BEV_SHAPE
 
 from rawmpc_lit.env.action import ACTION_HIGH, ACTION_LOW
@@ -175,12 +176,18 @@ def test_branches_run_a_candidate_of_the_contrasting_mode_from_the_same_state(
     from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
     from rawmpc_lit.models import WorldModel
 
+    class NoneDegenerate(CandidateSampler):  # the bad pool never falls back to rand
+        def degenerate(self, candidates: np.ndarray) -> np.ndarray:
+            return np.zeros(len(candidates), dtype=bool)
+
+    torch.manual_seed(0)
     model = WorldModel(preset("smoke"))
     obs = {"bev": np.zeros((2, *BEV_SHAPE), np.float32), "ego": np.zeros((2, 7), np.float32)}
     selection = RecordingSelection()
     agent = RiskAwareInteraction(
         model, DEFAULT_EVENT_WEIGHTS, horizon=2, num_samples=12,
-        schedule=EpsilonSchedule(0.0, 0.0, eps2, eps2), selection=selection, branch_probability=1.0,
+        schedule=EpsilonSchedule(0.0, 0.0, eps2, eps2), selection=selection,
+        sampler=NoneDegenerate(), branch_probability=1.0,
     )  # fmt: skip
     for step in range(4):
         actions = agent(obs, {"time": np.full(2, 0.5 * step)})
@@ -192,8 +199,8 @@ def test_branches_run_a_candidate_of_the_contrasting_mode_from_the_same_state(
     modes = [mode for mode, _, _ in selection.draws]
     assert modes == [executed, contrast] * 4  # 2 envs x 2 segments, each draw then its contrast
     for mode, chosen, costs in selection.draws:
-        ranked = np.argsort(costs)
-        pool = ranked[:5] if mode == "good" else ranked[-5:]
+        ranked = np.argsort(costs, kind="stable")
+        pool = ranked[:5] if mode == "good" else ranked[::-1][:5]
         assert chosen in pool
     assert agent.mode_counts[f"branch_{contrast}"] == 4
 

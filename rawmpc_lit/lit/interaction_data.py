@@ -41,7 +41,7 @@ def add_rollout(
     episode_ids: np.ndarray,
     next_id: int,
     warmup: bool,
-    history: int = 1,
+    history: int,
 ) -> int:
     """Store a collector rollout as episode pieces; ``episode_ids`` (per env, updated in place)
     continue across calls. Returns the next unused episode id.
