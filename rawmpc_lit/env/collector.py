@@ -80,6 +80,19 @@ def worker_layout(num_envs: int, max_workers: int | None = None) -> tuple[int, i
     return workers, num_envs // workers
 
 
+@dataclass
+class Branch:
+    """A counterfactual continuation: from the state of step ``t`` of env ``env``, the frames
+    ``obs`` ``(L, ...)`` reached by ``actions`` ``(L, 3)`` in a copy of the env, ``events[k]``
+    on the way into ``obs[k]`` (``L`` at most the plan's length: fewer where it ended)."""
+
+    t: int
+    env: int
+    obs: dict[str, np.ndarray]
+    actions: np.ndarray
+    events: np.ndarray
+
+
 class EnvGroup(gym.Env):
     """Several scenarios stepped in turn in one process; each resets itself when its episode ends.
 
@@ -108,16 +121,14 @@ class EnvGroup(gym.Env):
         info.update(group_reward=reward, group_terminated=terminated, group_truncated=truncated)
         return obs, 0.0, False, False, info
 
-    def branch(self, plans: np.ndarray, active: np.ndarray) -> list[dict[str, np.ndarray] | None]:
+    def branch(self, t: int, plans: np.ndarray, active: np.ndarray) -> list[Branch]:
         """Run each active member's plan (rows of the flat batch's ``plans`` ``(num_envs, H, 3)``)
-        in a fork of it; the members themselves are left as they were. Per member: ``None``, or
-        the branch's frames (``bev``, ``seg``, ``ego``), the ``events`` into each and the
-        ``actions`` that led to them; a branch stops early where its episode would end."""
-        out: list[dict[str, np.ndarray] | None] = []
+        in a fork of it, from step ``t``; the members themselves are left as they were. A branch
+        stops early where its episode would end."""
+        out: list[Branch] = []
         for i, member in enumerate(self.members.envs):
             row = self.first_env + i
             if not active[row]:
-                out.append(None)
                 continue
             sim = member.unwrapped.fork()
             frames: dict[str, list[np.ndarray]] = {"bev": [], "seg": [], "ego": [], "events": []}
@@ -130,9 +141,9 @@ class EnvGroup(gym.Env):
                 )
                 if terminated or truncated:
                     break
-            branch = {key: np.stack(values) for key, values in frames.items()}
-            branch["actions"] = np.asarray(plans[row, : len(branch["bev"])], dtype=np.float32)
-            out.append(branch)
+            obs = {key: np.stack(frames[key]) for key in ("bev", "seg", "ego")}
+            actions = np.asarray(plans[row, : len(frames["bev"])], dtype=np.float32)
+            out.append(Branch(t, row, obs, actions, np.stack(frames["events"])))
         return out
 
     def close(self) -> None:
@@ -162,19 +173,6 @@ def _flatten(value: Any, workers: int, group: int) -> Any:
     if isinstance(value, np.ndarray) and value.shape[:2] == (workers, group):
         return value.reshape(workers * group, *value.shape[2:])
     return value
-
-
-@dataclass
-class Branch:
-    """A counterfactual continuation: from the state of step ``t`` of env ``env``, the frames
-    ``obs`` ``(L, ...)`` reached by ``actions`` ``(L, 3)`` in a copy of the env, ``events[k]``
-    on the way into ``obs[k]`` (``L`` at most the plan's length: fewer where it ended)."""
-
-    t: int
-    env: int
-    obs: dict[str, np.ndarray]
-    actions: np.ndarray
-    events: np.ndarray
 
 
 @dataclass
@@ -309,18 +307,7 @@ class ParallelCollector:
         active = np.zeros(self.num_envs, dtype=bool)
         for env, plan in requests.items():
             plans[env], active[env] = plan, True
-        results = [b for group in self.envs.call("branch", plans, active) for b in group]
-        return [
-            Branch(
-                t,
-                env,
-                {key: result[key] for key in ("bev", "seg", "ego")},
-                result["actions"],
-                result["events"],
-            )
-            for env, result in enumerate(results)
-            if result is not None
-        ]
+        return [b for group in self.envs.call("branch", t, plans, active) for b in group]
 
     def close(self) -> None:
         self.envs.close()

@@ -61,12 +61,7 @@ def add_rollout(
             ended = (t - 1, env) in rollout.final_obs
             if t < steps and not ended:
                 continue
-            piece = slice(start, t)
-            frames = {key: rollout.obs[key][piece, env] for key in ("bev", "seg", "ego")}
-            frames["actions"] = rollout.actions[piece, env]
-            into = np.zeros((t - start, len(EVENT_TYPES)), dtype=np.float32)
-            into[1:] = rollout.events[start : t - 1, env]  # a piece's first frame starts it
-            frames["events"] = into
+            frames = _piece(rollout, env, start, t)
             if ended:
                 final = rollout.final_obs[(t - 1, env)]
                 for key in ("bev", "seg", "ego"):
@@ -86,6 +81,17 @@ def add_rollout(
     return next_id
 
 
+def _piece(rollout: Rollout, env: int, start: int, stop: int) -> dict[str, np.ndarray]:
+    """Steps ``start`` to ``stop - 1`` of ``env`` as the buffer stores them: each frame with the
+    action taken from it and the events on the way into it (none into the first: it starts the
+    piece)."""
+    frames = {key: rollout.obs[key][start:stop, env] for key in ("bev", "seg", "ego")}
+    frames["actions"] = rollout.actions[start:stop, env]
+    frames["events"] = np.zeros((stop - start, len(EVENT_TYPES)), dtype=np.float32)
+    frames["events"][1:] = rollout.events[start : stop - 1, env]
+    return frames
+
+
 def branch_frames(rollout: Rollout, branch: Branch, history: int) -> dict[str, np.ndarray]:
     """The frames of ``branch``'s episode: up to ``history`` frames of its env's episode, ending
     at the state it starts from (with the actions taken between them and the branch's first),
@@ -93,16 +99,12 @@ def branch_frames(rollout: Rollout, branch: Branch, history: int) -> dict[str, n
     t, env = branch.t, branch.env
     ends = [step for step, e in rollout.final_obs if e == env and step < t]
     start = max(max(ends, default=-1) + 1, t - history + 1)
-    frames = {
-        key: np.concatenate([rollout.obs[key][start : t + 1, env], branch.obs[key]])
-        for key in ("bev", "seg", "ego")
-    }
-    frames["actions"] = np.concatenate(
-        [rollout.actions[start:t, env], branch.actions, np.zeros((1, 3), np.float32)]
+    head = _piece(rollout, env, start, t + 1)
+    frames = {key: np.concatenate([head[key], branch.obs[key]]) for key in ("bev", "seg", "ego")}
+    frames["actions"] = np.concatenate(  # from frame t the branch's own actions are taken
+        [head["actions"][:-1], branch.actions, np.zeros((1, 3), np.float32)]
     )
-    into = np.zeros((t + 1 - start, len(EVENT_TYPES)), dtype=np.float32)
-    into[1:] = rollout.events[start:t, env]  # the first frame shown starts the piece
-    frames["events"] = np.concatenate([into, branch.events])
+    frames["events"] = np.concatenate([head["events"], branch.events])
     return frames
 
 
