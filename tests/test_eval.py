@@ -6,6 +6,7 @@ import os
 import sqlite3
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,7 @@ from rawmpc_lit.eval.metrics import poisson_rate, wilson
 from rawmpc_lit.eval.routes import RouteTrajectory, drive_route, infractions, onsets, route_metrics
 from rawmpc_lit.eval.runner import scenario_config
 from rawmpc_lit.eval.store import ResultStore, RouteKey
+from rawmpc_lit.eval.store import main as store_main
 from rawmpc_lit.evaluate import evaluate
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.lit.world_model_module import WorldModelModule
@@ -118,6 +120,35 @@ def test_the_current_frame_holds_each_run_as_it_was_last_evaluated(tmp_path) -> 
     store.mark_evaluated("a/seed0", "unfiled")  # evaluated since, nothing filed yet
     assert current() == {"b/seed0": 30.0}
     assert len(store.frame()) == 4  # nothing is dropped from the store itself
+
+
+def test_merged_stores_read_as_one_and_keep_each_runs_last_evaluation(tmp_path) -> None:
+    first, second = ResultStore(tmp_path / "a.sqlite"), ResultStore(tmp_path / "b.sqlite")
+    for seed, store in ((0, first), (1, second)):
+        store.add(RouteKey(f"q/seed{seed}", "rawmpc", "h", "highway", 10_000), {"collision": seed})
+        store.mark_evaluated(f"q/seed{seed}", "h")
+    first.add(RouteKey("q/seed2", "rawmpc", "old", "highway", 10_000), {"collision": 5.0})
+    first.mark_evaluated("q/seed2", "old")
+    time.sleep(0.01)
+    second.add(RouteKey("q/seed2", "rawmpc", "new", "highway", 10_000), {"collision": 7.0})
+    second.mark_evaluated("q/seed2", "new")  # evaluated again since, into the other store
+    merged = tmp_path / "merged.sqlite"
+    assert store_main(["merge", "--into", str(merged), str(first.path), str(second.path)]) == 0
+    store = ResultStore(merged)
+    current = store.current_frame().set_index("run_id").value.to_dict()
+    assert current == {"q/seed0": 0.0, "q/seed1": 1.0, "q/seed2": 7.0}
+    assert len(store.frame()) == 4  # both configurations of seed 2 are kept
+    reverse = ResultStore(tmp_path / "reverse.sqlite")  # the older log entry merged last
+    reverse.merge(second), reverse.merge(first)
+    assert reverse.current_frame().set_index("run_id").value["q/seed2"] == 7.0
+    assert store.merge(second) == 0  # merging again adds nothing
+    second.mark_evaluated("q/seed2", "old")  # a later log entry in the source wins
+    store.merge(second)
+    assert store.current_frame().set_index("run_id").value["q/seed2"] == 5.0
+    with pytest.raises(ValueError, match="into itself"):
+        store.merge(ResultStore(merged))
+    with pytest.raises(SystemExit):
+        store_main(["merge", "--into", str(merged), str(tmp_path / "missing.sqlite")])
 
 
 def test_table_has_a_row_per_config_of_an_agent(tmp_path) -> None:

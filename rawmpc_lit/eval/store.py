@@ -9,11 +9,17 @@ A run id may hold results of several configurations (a sweep rerun with other ov
 same directory). The store also logs which configuration each run id was last evaluated with
 (``mark_evaluated``), so that a report shows each run as its last command ran it
 (``current_frame``), never a mixture.
+
+``python -m rawmpc_lit.eval.store merge --into OUT STORE [STORE ...]`` files the rows of several
+stores in one, say a sweep extended with new seeds into a directory of its own, so that
+``python -m rawmpc_lit.report results=OUT`` and ``rawmpc_lit.eval.table`` read them together.
 """
 
 from __future__ import annotations
 
+import argparse
 import sqlite3
+import sys
 import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -112,6 +118,34 @@ class ResultStore:
         finally:
             db.close()
 
+    def merge(self, other: ResultStore) -> int:
+        """File every row of ``other`` that this store lacks (a row already filed stays as it
+        is) and its log of evaluations, where a run id logged in both keeps the later entry.
+        One transaction; ``other``'s rows keep their order, so a run it never logged keeps the
+        configuration of its last filed row. Returns how many rows were added."""
+        if other.path.resolve() == self.path.resolve():
+            raise ValueError(f"cannot merge {self.path} into itself")
+        db = self._connect()
+        try:
+            with db:
+                db.execute("ATTACH DATABASE ? AS other", (str(other.path),))
+                before = db.total_changes
+                db.execute(
+                    f"INSERT INTO results SELECT {', '.join(COLUMNS)} FROM other.results "
+                    "WHERE true ORDER BY rowid ON CONFLICT DO NOTHING"
+                )
+                added = db.total_changes - before
+                db.execute(
+                    "INSERT INTO evaluations SELECT run_id, config_hash, evaluated_at "
+                    "FROM other.evaluations WHERE true ON CONFLICT (run_id) DO UPDATE SET "
+                    "config_hash = excluded.config_hash, evaluated_at = excluded.evaluated_at "
+                    "WHERE excluded.evaluated_at > evaluations.evaluated_at"
+                )
+            db.execute("DETACH DATABASE other")
+        finally:
+            db.close()
+        return added
+
     def current_frame(self) -> pd.DataFrame:
         """Every run's rows of the configuration it was last evaluated with; a run that
         ``mark_evaluated`` never logged (a store from before the log) keeps the configuration of
@@ -152,3 +186,23 @@ class ResultStore:
             return pd.read_sql_query(query, db, params=params)
         finally:
             db.close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m rawmpc_lit.eval.store")
+    commands = parser.add_subparsers(dest="command", required=True)
+    merge = commands.add_parser("merge", help="file the rows of several stores in one")
+    merge.add_argument("stores", nargs="+", type=Path, help="the stores to read")
+    merge.add_argument("--into", type=Path, required=True, help="the store to write (created)")
+    args = parser.parse_args(argv)
+    missing = [str(path) for path in args.stores if not path.is_file()]
+    if missing:
+        parser.error(f"no results store at {', '.join(missing)}")
+    into = ResultStore(args.into)
+    for path in args.stores:
+        print(f"{path}: {into.merge(ResultStore(path))} rows added to {args.into}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
