@@ -139,7 +139,8 @@ def test_merged_stores_read_as_one_and_keep_each_runs_last_evaluation(tmp_path) 
     assert current == {"q/seed0": 0.0, "q/seed1": 1.0, "q/seed2": 7.0}
     assert len(store.frame()) == 4  # both configurations of seed 2 are kept
     reverse = ResultStore(tmp_path / "reverse.sqlite")  # the older log entry merged last
-    reverse.merge(second), reverse.merge(first)
+    reverse.merge(second)
+    reverse.merge(first)
     assert reverse.current_frame().set_index("run_id").value["q/seed2"] == 7.0
     assert store.merge(second) == 0  # merging again adds nothing
     second.mark_evaluated("q/seed2", "old")  # a later log entry in the source wins
@@ -147,8 +148,9 @@ def test_merged_stores_read_as_one_and_keep_each_runs_last_evaluation(tmp_path) 
     assert store.current_frame().set_index("run_id").value["q/seed2"] == 5.0
     with pytest.raises(ValueError, match="into itself"):
         store.merge(ResultStore(merged))
-    with pytest.raises(SystemExit):
-        store_main(["merge", "--into", str(merged), str(tmp_path / "missing.sqlite")])
+    for stores in ([str(tmp_path / "missing.sqlite")], [str(first.path), str(merged)]):
+        with pytest.raises(SystemExit):
+            store_main(["merge", "--into", str(merged), *stores])
 
 
 def test_table_has_a_row_per_config_of_an_agent(tmp_path) -> None:

@@ -12,7 +12,8 @@ same directory). The store also logs which configuration each run id was last ev
 
 ``python -m rawmpc_lit.eval.store merge --into OUT STORE [STORE ...]`` files the rows of several
 stores in one, say a sweep extended with new seeds into a directory of its own, so that
-``python -m rawmpc_lit.report results=OUT`` and ``rawmpc_lit.eval.table`` read them together.
+``python -m rawmpc_lit.report ablation=<name> results=OUT`` and ``rawmpc_lit.eval.table`` read
+them together.
 """
 
 from __future__ import annotations
@@ -198,6 +199,8 @@ def main(argv: list[str] | None = None) -> int:
     missing = [str(path) for path in args.stores if not path.is_file()]
     if missing:
         parser.error(f"no results store at {', '.join(missing)}")
+    if any(path.resolve() == args.into.resolve() for path in args.stores):
+        parser.error(f"--into {args.into} is also one of the stores to read")
     into = ResultStore(args.into)
     for path in args.stores:
         print(f"{path}: {into.merge(ResultStore(path))} rows added to {args.into}")
