@@ -20,7 +20,6 @@ from rawmpc_lit.env import EVENT_TYPES, make_env
 from rawmpc_lit.env.action import ACTION_HIGH, ACTION_LOW
 from rawmpc_lit.lit.imagination_module import ImaginationModule, lambda_returns
 from rawmpc_lit.models import WorldModel
-from rawmpc_lit.models.decoders import EGO_TARGET_SCALES
 from rawmpc_lit.models.world_model import Decoded
 from rawmpc_lit.paths import CONFIG_DIR
 from rawmpc_lit.train import run
@@ -92,7 +91,13 @@ class ToyWorld(nn.Module):
 
     def __init__(self, risky: bool) -> None:
         super().__init__()
-        self.cfg = SimpleNamespace(state_tokens=1, d_model=5, max_horizon=16, block_tokens=4)
+        self.cfg = SimpleNamespace(
+            state_tokens=1,
+            d_model=5,
+            max_horizon=16,
+            block_tokens=4,
+            ego_target_scales=(30.0, 50.0, 2.0, 0.1),
+        )
         self.risky = risky
 
     def encode_history(self, bev, ego, actions):
@@ -111,7 +116,7 @@ class ToyWorld(nn.Module):
         s = states[:, 0]
         collision = 20 * (s[:, 4:] - 0.3) if self.risky else torch.full_like(s[:, 4:], -20.0)
         quiet = torch.full((len(s), len(EVENT_TYPES) - 1), -20.0)
-        ego = s[:, :4] / s.new_tensor(EGO_TARGET_SCALES)
+        ego = s[:, :4] / s.new_tensor(self.cfg.ego_target_scales)
         return Decoded(
             event_logits=torch.cat([collision, quiet], -1), ego=ego, z_c=None, seg_logits=None
         )

@@ -36,7 +36,6 @@ from rawmpc_lit.agents.mbrl import Actor, Critic
 from rawmpc_lit.lit.interaction_data import WindowStream
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.lit.world_model_module import WorldModelModule
-from rawmpc_lit.models.decoders import EGO_TARGET_SCALES
 from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.cost import risk_aware_cost
 from rawmpc_lit.planning.predictors import History
@@ -90,7 +89,7 @@ def imagine(
     first = cache.length // world_model.cfg.block_tokens if cache is not None else 0
     start_goal = history.ego[:, -1, 5:7]
     speed, goal = history.ego[:, -1, 0], start_goal
-    scales = history.ego.new_tensor(EGO_TARGET_SCALES)
+    scales = history.ego.new_tensor(world_model.cfg.ego_target_scales)
     out: dict[str, list[torch.Tensor]] = {
         key: [] for key in ("state", "speed", "goal", "action", "log_prob", "position", "events")
     }

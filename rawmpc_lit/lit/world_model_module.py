@@ -17,7 +17,6 @@ from torchmetrics.classification import (
 
 from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.models import WorldModel, WorldModelConfig, world_model_losses
-from rawmpc_lit.models.decoders import EGO_TARGET_SCALES
 from rawmpc_lit.models.world_model import balanced_event_weights, ego_frame_targets
 
 LEGACY_MODEL_SWITCHES = {
@@ -135,8 +134,8 @@ class WorldModelModule(L.LightningModule):
         for name, value in losses.items():
             self.log(f"{stage}/loss_{name}", value, batch_size=size, prog_bar=name == "total")
         with torch.no_grad():
-            scales = decoded.ego.new_tensor(EGO_TARGET_SCALES)
-            truth = ego_frame_targets(batch["ego"][:, h - 1], batch["ego"][:, h:]) * scales
+            scales = decoded.ego.new_tensor(self.model.cfg.ego_target_scales)
+            truth = ego_frame_targets(batch["ego"][:, h - 1], batch["ego"][:, h:])
             error = torch.linalg.vector_norm((decoded.ego * scales - truth)[..., 1:3], dim=-1)
             error = error.flatten()[valid].mean()
             self.log(f"{stage}/ego_position_error_m", error, batch_size=size)

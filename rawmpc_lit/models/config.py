@@ -24,6 +24,15 @@ class WorldModelConfig:
     ff_mult: int = 2
     ego_tokens: int = 4
     action_tokens: int = 3
+    steer_scale: float = 1.0
+    """The action encoder reads ``steer / steer_scale``: the steering that drives (lane changes
+    0.04-0.12 of the [-1, 1] range) is then about as large as the pedals' inputs. The default
+    here is the encoder's before the value existed (older checkpoints load as they were
+    trained); ``conf/model/default.yaml`` sets the one used."""
+    ego_target_scales: tuple[float, float, float, float] = (30.0, 50.0, 10.0, 1.0)
+    """Normalisers of the ego decoder's targets (speed [m/s], dx, dy [m] in the current ego
+    frame, heading change [rad]): each target's squared error in ``L_ego`` is in these units, so
+    they weigh the targets against each other. Default as for ``steer_scale``."""
     history: int = 5
     """Observed steps the world model conditions on."""
     max_horizon: int = 16
@@ -53,6 +62,13 @@ class WorldModelConfig:
             )
         if self.d_model % self.heads:
             raise ValueError(f"heads {self.heads} must divide d_model {self.d_model}")
+        object.__setattr__(self, "ego_target_scales", tuple(self.ego_target_scales))
+        if len(self.ego_target_scales) != 4 or min(self.ego_target_scales) <= 0:
+            raise ValueError(
+                f"ego_target_scales must be 4 positive numbers, got {self.ego_target_scales}"
+            )
+        if self.steer_scale <= 0:
+            raise ValueError(f"steer_scale must be positive, got {self.steer_scale}")
         if self.history < 1 or self.max_horizon < 1:
             raise ValueError("history and max_horizon must be >= 1")
 

@@ -11,9 +11,7 @@ from torch import nn
 from rawmpc_lit.models.config import WorldModelConfig
 
 EGO_TARGETS = ("speed", "dx", "dy", "dheading")
-EGO_TARGET_SCALES = (30.0, 50.0, 10.0, 1.0)
-"""Normalisers of the ego-state targets: speed [m/s], displacement from the current position in
-the route frame [m], heading change [rad]."""
+"""The ego decoder's outputs, each divided by its ``WorldModelConfig.ego_target_scales``."""
 
 
 class SegmentationDecoder(nn.Module):

@@ -53,13 +53,17 @@ class StateEncoder(nn.Module):
 
 
 class ActionEncoder(nn.Module):
-    """``(..., 3)`` (steer, throttle, brake) -> ``(..., action_tokens, d_model)``."""
+    """``(..., 3)`` (steer, throttle, brake) -> ``(..., action_tokens, d_model)``; steer is divided
+    by ``cfg.steer_scale`` first."""
 
     def __init__(self, cfg: WorldModelConfig) -> None:
         super().__init__()
         self.cfg = cfg
         self.proj = nn.Linear(3, cfg.action_tokens * cfg.d_model)
+        self.register_buffer(
+            "input_scale", torch.tensor([1.0 / cfg.steer_scale, 1.0, 1.0]), persistent=False
+        )
 
     def forward(self, action: torch.Tensor) -> torch.Tensor:
-        out = self.proj(action)
+        out = self.proj(action * self.input_scale)
         return out.reshape(*action.shape[:-1], self.cfg.action_tokens, self.cfg.d_model)

@@ -25,12 +25,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from rawmpc_lit.models.config import WorldModelConfig
-from rawmpc_lit.models.decoders import (
-    EGO_TARGET_SCALES,
-    EgoDecoder,
-    EventDecoder,
-    SegmentationDecoder,
-)
+from rawmpc_lit.models.decoders import EgoDecoder, EventDecoder, SegmentationDecoder
 from rawmpc_lit.models.encoders import ActionEncoder, StateEncoder
 from rawmpc_lit.models.transformer import BlockCausalTransformer, KVCache
 
@@ -72,8 +67,11 @@ class Prediction:
     seg_logits: torch.Tensor | None = None
 
 
-def ego_frame_targets(ego_now: torch.Tensor, ego_future: torch.Tensor) -> torch.Tensor:
-    """Normalised (speed, dx, dy, dheading) of future ego vectors relative to the current one.
+def ego_frame_targets(
+    ego_now: torch.Tensor, ego_future: torch.Tensor, scales: tuple[float, ...] | None = None
+) -> torch.Tensor:
+    """(speed, dx, dy, dheading) of future ego vectors relative to the current one, divided by
+    ``scales`` (``WorldModelConfig.ego_target_scales``; ``None``: in m/s, m and rad).
 
     ``ego_now`` ``(B, 7)``, ``ego_future`` ``(B, H, 7)`` (the env's ego vectors: x, y, heading in
     the route frame); displacements are rotated into the current ego frame (forward, right).
@@ -87,7 +85,7 @@ def ego_frame_targets(ego_now: torch.Tensor, ego_future: torch.Tensor) -> torch.
         torch.sin(ego_future[..., 3] - heading), torch.cos(ego_future[..., 3] - heading)
     )
     out = torch.stack([ego_future[..., 0], dx, dy, dh], dim=-1)
-    return out / out.new_tensor(EGO_TARGET_SCALES)
+    return out if scales is None else out / out.new_tensor(scales)
 
 
 class WorldModel(nn.Module):
@@ -225,7 +223,7 @@ class WorldModel(nn.Module):
         """Decoded rollouts of ``candidates`` ``(B, N, H, 3)`` from an observed history."""
         cache, state = self.encode_history(bev, ego, past_actions)
         decoded = self.decode(self.rollout(cache, state, candidates), masks=masks)
-        ego_out = decoded.ego * decoded.ego.new_tensor(EGO_TARGET_SCALES)
+        ego_out = decoded.ego * decoded.ego.new_tensor(self.cfg.ego_target_scales)
         return Prediction(
             events=torch.sigmoid(decoded.event_logits),
             displacement=ego_out[..., 1:3],
@@ -326,7 +324,9 @@ def world_model_losses(
     states = torch.cat([state[:, None], predicted], dim=1) if first < h else predicted
     decoded = model.decode(states, masks=model.seg_decoder is not None)
     valid = mask[:, first:].float()
-    ego_target = ego_frame_targets(batch["ego"][:, h - 1], batch["ego"][:, first:])
+    ego_target = ego_frame_targets(
+        batch["ego"][:, h - 1], batch["ego"][:, first:], model.cfg.ego_target_scales
+    )
     event_bce = F.binary_cross_entropy_with_logits(
         decoded.event_logits,
         batch["events"][:, first:],
