@@ -10,7 +10,15 @@ from helpers import crash_env, preset
 
 from rawmpc_lit.agents.rawmpc import PlanningAgent, joined_proposals, random_proposals
 from rawmpc_lit.eval import selection
-from rawmpc_lit.eval.selection import joined, over_runs, probe_run, probe_state, source_scores
+from rawmpc_lit.eval.selection import (
+    Probe,
+    joined,
+    over_runs,
+    probe_run,
+    probe_state,
+    source_scores,
+    within_state_corr,
+)
 from rawmpc_lit.eval.selection import within_state_auroc as auroc
 from rawmpc_lit.models import WorldModel
 from rawmpc_lit.planning.cost import CostBreakdown
@@ -55,7 +63,15 @@ def test_source_scores_known_answers() -> None:
     true = cost(
         [[9.0, 1.0, 3.0], [1.0, 2.0, 9.0], [3.0, 2.0, 1.0]], [[9, 0, 0], [0, 0, 9], 3 * [0]]
     )
-    out = source_scores(predicted, true, collides)
+    # Forward: state 0 right, state 1 backwards, state 2 predicts no difference (left out);
+    # sideways: state 0 predicts none, states 1 and 2 right.
+    predicted_end = np.stack(
+        [[[1, 0], [2, 0], [3, 0]], [[3, 1], [2, 2], [1, 3]], [[5, 0], [5, 1], [5, 0]]]
+    ).astype(float)
+    true_end = np.stack(
+        [[[2, 1], [4, -1], [6, 0]], [[1, 1], [2, 2], [3, 3]], [[0, 0], [1, 2], [2, 0]]]
+    ).astype(float)
+    out = source_scores(Probe(predicted, true, collides, predicted_end, true_end))
     assert out["collision_rate"] == pytest.approx(2 / 9)
     assert out["first_collides"] == pytest.approx(1 / 3)
     assert out["argmin_collides"] == pytest.approx(1 / 3)  # state 1: candidate 2 collides
@@ -63,6 +79,17 @@ def test_source_scores_known_answers() -> None:
     assert out["risk_auroc"] == pytest.approx((2 + 2) / 4)  # the collision terms rank both right
     assert out["cost_auroc"] == pytest.approx((2 + 0) / 4)  # state 1's cost ranks it wrong
     assert out["mixed_states"] == 2 and out["states"] == 3
+    assert out["forward_corr"] == pytest.approx(0.0) and out["lateral_corr"] == pytest.approx(1.0)
+    sd = np.std([1.0, 2.0, 3.0])  # of three values a step apart
+    assert out["forward_spread"] == pytest.approx(2 * sd / 3)
+    assert out["forward_spread_sim"] == pytest.approx((2 * sd + sd + sd) / 3)
+    assert out["lateral_spread"] == pytest.approx((sd + np.std([0.0, 1.0, 0.0])) / 3)
+
+
+def test_within_state_corr_known_answers() -> None:
+    assert within_state_corr(np.array([[1.0, 2.0, 4.0]]), np.array([[2.0, 4.0, 8.0]])) == 1.0
+    assert within_state_corr(np.array([[1.0, 2.0]]), np.array([[5.0, 3.0]])) == -1.0
+    assert np.isnan(within_state_corr(np.array([[1.0, 1.0]]), np.array([[0.0, 3.0]])))
 
 
 def test_the_simulator_labels_the_candidate_that_runs_into_the_car_ahead() -> None:
@@ -73,8 +100,12 @@ def test_the_simulator_labels_the_candidate_that_runs_into_the_car_ahead() -> No
     planner.act(obs, info)  # plans from this state: its context is the state's history
     throttle, brake = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
     candidates = torch.from_numpy(np.stack([np.tile(throttle, (6, 1)), np.tile(brake, (6, 1))]))
-    predicted, true, collides = probe_state(planner, env, candidates[None].float(), WEIGHTS)
+    predicted, true, collides, predicted_end, true_end = probe_state(
+        planner, env, candidates[None].float(), WEIGHTS
+    )
     assert collides.tolist() == [True, False]
+    assert predicted_end.shape == true_end.shape == (2, 2)
+    assert true_end[0, 0] > true_end[1, 0] > 0  # full throttle ends further ahead than braking
     assert true.total.shape == predicted.total.shape == (1, 2)
     assert true.terms["collision_vehicle"][0, 0] > 0 and true.terms["collision_vehicle"][0, 1] == 0
     assert env.unwrapped.vehicle.crashed is False  # the live scenario is untouched
@@ -97,6 +128,9 @@ def test_probe_run_covers_every_probed_state_of_both_sources(highway) -> None:
         assert 0 <= out[source]["mixed_states"] <= 4
         for share in ("collision_rate", "first_collides", "argmin_collides"):
             assert 0.0 <= out[source][share] <= 1.0
+        for axis in ("forward", "lateral"):
+            assert np.isnan(out[source][f"{axis}_corr"]) or -1 <= out[source][f"{axis}_corr"] <= 1
+            assert out[source][f"{axis}_spread"] >= 0 and out[source][f"{axis}_spread_sim"] >= 0
     # Both sources together: the candidates of each, one after the other.
     rates = (out["proposals"]["collision_rate"], out["random"]["collision_rate"])
     assert out["both"]["collision_rate"] == pytest.approx(sum(rates) / 2)
@@ -116,9 +150,23 @@ def test_probe_run_covers_every_probed_state_of_both_sources(highway) -> None:
 
 
 def test_joined_probes_keep_every_candidate_in_order() -> None:
-    first = (cost([[1.0, 2.0]], [[0, 1]]), cost([[3.0, 4.0]], [[0, 0]]), np.array([False, True]))
-    second = (cost([[5.0]], [[2]]), cost([[6.0]], [[1]]), np.array([True]))
-    predicted, true, collides = joined(first, second)
+    first = Probe(
+        cost([[1.0, 2.0]], [[0, 1]]),
+        cost([[3.0, 4.0]], [[0, 0]]),
+        np.array([False, True]),
+        np.array([[1.0, 0.0], [2.0, 0.0]]),
+        np.array([[1.5, 0.0], [2.5, 0.0]]),
+    )
+    second = Probe(
+        cost([[5.0]], [[2]]),
+        cost([[6.0]], [[1]]),
+        np.array([True]),
+        np.array([[3.0, 1.0]]),
+        np.array([[3.5, 1.0]]),
+    )
+    predicted, true, collides, predicted_end, true_end = joined(first, second)
+    assert predicted_end[:, 0].tolist() == [1.0, 2.0, 3.0]
+    assert true_end[:, 0].tolist() == [1.5, 2.5, 3.5]
     assert predicted.total.tolist() == [[1.0, 2.0, 5.0]] and true.total.tolist() == [
         [3.0, 4.0, 6.0]
     ]

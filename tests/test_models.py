@@ -8,11 +8,13 @@ import torch.nn.functional as F
 from helpers import SCALES, crash_windows, preset
 
 from rawmpc_lit.env import EVENT_TYPES, SEG_CLASSES
-from rawmpc_lit.models import WorldModel, world_model_losses
+from rawmpc_lit.models import WorldModel, WorldModelConfig, world_model_losses
+from rawmpc_lit.models.encoders import ActionEncoder
 from rawmpc_lit.models.transformer import block_causal_mask
 from rawmpc_lit.models.world_model import (
     balanced_event_weights,
     class_balanced_weights,
+    ego_frame_targets,
     segmentation_loss,
 )
 
@@ -315,3 +317,53 @@ def test_model_and_scale_configs_compose_into_a_world_model_config(scale: str) -
     )
     cfg = WorldModelConfig(**OmegaConf.to_container(merged))
     assert cfg.history == 5 and cfg.semantic_guidance and cfg.seg_decoder
+
+
+def test_the_action_encoder_reads_steer_in_units_of_steer_scale() -> None:
+    torch.manual_seed(0)
+    plain = ActionEncoder(preset("smoke", steer_scale=1.0))
+    scaled = ActionEncoder(preset("smoke", steer_scale=0.05))
+    scaled.load_state_dict(plain.state_dict())  # the scale is no weight: old checkpoints load
+    action = torch.tensor([[0.04, 0.3, 0.0], [-0.1, 0.0, 0.6]])
+    torch.testing.assert_close(scaled(action), plain(action * torch.tensor([20.0, 1.0, 1.0])))
+
+
+def test_ego_targets_in_the_current_ego_frame_known_answer() -> None:
+    # Heading north (pi/2): 10 m north and 1 m west is 10 m forward and 1 m to the right...
+    now = torch.tensor([[20.0, 0.0, 0.0, torch.pi / 2, 0.0, 0.0, 0.0]])
+    future = torch.tensor([[[25.0, -1.0, 10.0, torch.pi / 2 + 0.1, 0.0, 0.0, 0.0]]])
+    torch.testing.assert_close(ego_frame_targets(now, future), torch.tensor([[[25, 10, 1, 0.1]]]))
+    # ... and each target is divided by its scale.
+    torch.testing.assert_close(
+        ego_frame_targets(now, future, (30.0, 50.0, 2.0, 0.1)),
+        torch.tensor([[[25 / 30, 0.2, 0.5, 1.0]]]),
+    )
+
+
+def test_the_predicted_ego_state_is_decoded_in_the_configs_units() -> None:
+    torch.manual_seed(0)
+    base = WorldModel(preset("smoke", ego_target_scales=(30.0, 50.0, 10.0, 1.0))).eval()
+    other = WorldModel(preset("smoke", ego_target_scales=(60.0, 25.0, 4.0, 0.5))).eval()
+    other.load_state_dict(base.state_dict())
+    h = base.cfg.history
+    inputs = (torch.rand(1, h, base.cfg.bev_channels, 64, 64), torch.randn(1, h, 7))
+    inputs += (torch.rand(1, h - 1, 3), torch.rand(1, 3, 4, 3))
+    with torch.no_grad():
+        a, b = base.predict(*inputs), other.predict(*inputs)
+    torch.testing.assert_close(b.speed, 2.0 * a.speed)
+    torch.testing.assert_close(b.displacement, a.displacement * torch.tensor([0.5, 0.4]))
+    torch.testing.assert_close(b.heading_change, 0.5 * a.heading_change)
+    torch.testing.assert_close(b.events, a.events)
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"steer_scale": 0.0},
+        {"ego_target_scales": (30.0, 50.0, 2.0)},
+        {"ego_target_scales": (30.0, 50.0, 2.0, -1.0)},
+    ],
+)
+def test_bad_action_or_ego_scales_are_rejected(bad: dict) -> None:
+    with pytest.raises(ValueError, match=r"steer_scale|ego_target_scales"):
+        WorldModelConfig(**bad)

@@ -28,7 +28,13 @@ candidates whose first is the first proposal. Per source, over the probed states
   higher predicted collision risk, or cost, than a non-colliding one (ties half), pooled over the
   pairs of every state that has both (NaN without any); 0.5 cannot tell them apart;
 - ``mixed_states``: how many probed states have both colliding and non-colliding candidates
-  (only those can tell a good selection from a bad one).
+  (only those can tell a good selection from a bad one);
+- ``forward_corr`` and ``lateral_corr``: within a state, the correlation across its candidates of
+  the ego displacement ``H`` steps ahead that the world model predicts with the simulator's
+  (forward and sideways, in the current ego frame), averaged over the states; ``forward_spread``
+  and ``lateral_spread`` the standard deviation of the predicted displacement across a state's
+  candidates [m], ``*_spread_sim`` the simulator's: does the world model see what each
+  candidate's actions do?
 
 The states are the same for both sources, so each difference (``argmin_collides`` against
 ``first_collides``) is paired. ``--weight NAME=VALUE`` changes an event's ``lambda_j`` in the cost
@@ -43,6 +49,7 @@ import argparse
 import json
 from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -62,8 +69,27 @@ from rawmpc_lit.planning.predictors import OraclePredictor
 SOURCES = ("proposals", "random", "both")
 COLLISIONS = ("collision_vehicle", "collision_static")
 COLLISION_COLUMNS = [EVENT_TYPES.index(name) for name in COLLISIONS]
-COUNTS = ("mixed_states", "states")
-"""The metrics that are counts of states (every other one is a share or an AUROC)."""
+AXES = ("forward", "lateral")
+"""The components of a displacement."""
+UNBOUNDED = ("mixed_states", "states", *(f"{a}_spread{s}" for a in AXES for s in ("", "_sim")))
+"""The metrics that are counts of states or spreads in metres."""
+CORRELATIONS = tuple(f"{a}_corr" for a in AXES)
+"""The metrics in [-1, 1] (every other one is a share or an AUROC, in [0, 1])."""
+
+
+class Probe(NamedTuple):
+    """The candidates of ``S`` probed states (or one), ``M`` each."""
+
+    predicted: CostBreakdown
+    """The world model's cost, ``(S, M)``."""
+    true: CostBreakdown
+    """The simulator's."""
+    collides: np.ndarray
+    """``(S, M)`` (one state: ``(M,)``) whether each candidate collides within ``H``."""
+    predicted_end: np.ndarray
+    """``(S, M, 2)`` (one state: ``(M, 2)``) the world model's ego displacement at ``H``."""
+    true_end: np.ndarray
+    """The simulator's."""
 
 
 def within_state_auroc(scores: np.ndarray, collides: np.ndarray) -> float:
@@ -80,21 +106,34 @@ def within_state_auroc(scores: np.ndarray, collides: np.ndarray) -> float:
     return float(wins / pairs) if pairs else float("nan")
 
 
+def within_state_corr(predicted: np.ndarray, true: np.ndarray) -> float:
+    """The correlation of ``predicted`` and ``true`` ``(S, M)`` across each state's candidates,
+    averaged over the states where both vary (NaN if there is none)."""
+    p = predicted - predicted.mean(axis=1, keepdims=True)
+    t = true - true.mean(axis=1, keepdims=True)
+    norm = np.sqrt((p * p).sum(axis=1) * (t * t).sum(axis=1))
+    varies = norm > 1e-12
+    return float(((p * t).sum(axis=1)[varies] / norm[varies]).mean()) if varies.any() else np.nan
+
+
 def collision_risk(cost: CostBreakdown) -> torch.Tensor:
     """The collision terms of a cost, ``(B, N)``."""
     return sum(cost.terms[name] for name in COLLISIONS)
 
 
-def source_scores(
-    predicted: CostBreakdown, true: CostBreakdown, collides: np.ndarray
-) -> dict[str, float]:
-    """The metrics of one source from the world model's cost (``predicted``) and the simulator's
-    (``true``) of its candidates and whether each collides, all over the same ``(S, M)``
-    states and candidates."""
+def source_scores(probe: Probe) -> dict[str, float]:
+    """The metrics of one source from the ``probe`` of its candidates in ``S`` states."""
+    predicted, true, collides = probe.predicted, probe.true, probe.collides
     states = np.arange(len(collides))
     argmin = predicted.total.argmin(dim=1).numpy()
     oracle = true.total.argmin(dim=1).numpy()
     mixed = collides.any(axis=1) & ~collides.all(axis=1)
+    motion = {}
+    for i, axis in enumerate(AXES):
+        wm, sim = probe.predicted_end[..., i], probe.true_end[..., i]
+        motion[f"{axis}_corr"] = within_state_corr(wm, sim)
+        motion[f"{axis}_spread"] = float(wm.std(axis=1).mean())
+        motion[f"{axis}_spread_sim"] = float(sim.std(axis=1).mean())
     return {
         "collision_rate": float(collides.mean()),
         "first_collides": float(collides[:, 0].mean()),
@@ -104,19 +143,26 @@ def source_scores(
         "cost_auroc": within_state_auroc(predicted.total.numpy(), collides),
         "mixed_states": float(mixed.sum()),
         "states": float(len(collides)),
+        **motion,
     }
 
 
 def probe_state(
     agent: PlanningAgent, env, candidates: torch.Tensor, weights: Mapping[str, float]
-) -> tuple[CostBreakdown, CostBreakdown, np.ndarray]:
-    """World-model and simulator costs of ``candidates`` ``(1, M, H, 3)`` from the agent's last
-    planning context (the state ``env`` is in), and which of them collide ``(M,)``."""
+) -> Probe:
+    """The probe of ``candidates`` ``(1, M, H, 3)`` from the agent's last planning context (the
+    state ``env`` is in)."""
     learned = PredictiveController(agent.controller.predictor, weights)
     predicted = learned.plan(agent.last_context, candidates)
     simulated = PredictiveController(OraclePredictor(), weights).plan(env, candidates)
     events = simulated.prediction.events[0][..., COLLISION_COLUMNS]
-    return predicted.cost, simulated.cost, (events > 0.5).any(-1).any(-1).numpy()
+    return Probe(
+        predicted.cost,
+        simulated.cost,
+        (events > 0.5).any(-1).any(-1).numpy(),
+        predicted.prediction.displacement[0, :, -1].numpy(),
+        simulated.prediction.displacement[0, :, -1].numpy(),
+    )
 
 
 def cat_costs(costs: list[CostBreakdown], dim: int = 0) -> CostBreakdown:
@@ -129,10 +175,28 @@ def cat_costs(costs: list[CostBreakdown], dim: int = 0) -> CostBreakdown:
     )
 
 
-def joined(*probes: tuple[CostBreakdown, CostBreakdown, np.ndarray]):
+def joined(*probes: Probe) -> Probe:
     """One state's probes of several sources as one probe of all their candidates, in order."""
-    predicted, true, collides = zip(*probes, strict=True)
-    return cat_costs(list(predicted), 1), cat_costs(list(true), 1), np.concatenate(collides)
+    predicted, true, collides, predicted_end, true_end = zip(*probes, strict=True)
+    return Probe(
+        cat_costs(list(predicted), 1),
+        cat_costs(list(true), 1),
+        np.concatenate(collides),
+        np.concatenate(predicted_end),
+        np.concatenate(true_end),
+    )
+
+
+def stacked(probes: list[Probe]) -> Probe:
+    """The probes of single states as one probe of them all."""
+    predicted, true, collides, predicted_end, true_end = zip(*probes, strict=True)
+    return Probe(
+        cat_costs(list(predicted)),
+        cat_costs(list(true)),
+        np.stack(collides),
+        np.stack(predicted_end),
+        np.stack(true_end),
+    )
 
 
 def probe_run(
@@ -173,24 +237,19 @@ def probe_run(
     bar.close()
     if not found["proposals"]:
         raise ValueError("no state was probed")
-    return {
-        name: source_scores(
-            cat_costs([p for p, _, _ in rows]),
-            cat_costs([t for _, t, _ in rows]),
-            np.stack([c for _, _, c in rows]),
-        )
-        for name, rows in found.items()
-    }
+    return {name: source_scores(stacked(rows)) for name, rows in found.items()}
 
 
 def over_runs(
     results: list[dict[str, dict[str, float]]],
 ) -> dict[str, dict[str, list[float | None]]]:
-    """``[mean, low, high]`` (95 % t-interval, clipped to [0, 1] for the shares and AUROCs) of
-    every metric over the runs (``None`` where undefined: one run has no interval)."""
+    """``[mean, low, high]`` (95 % t-interval, clipped to [0, 1] for the shares and AUROCs, to
+    [-1, 1] for the correlations) of every metric over the runs (``None`` where undefined: one
+    run has no interval)."""
 
     def interval(values: list[float], metric: str) -> list[float | None]:
-        bounds = (0.0, np.inf) if metric in COUNTS else (0.0, 1.0)
+        bounds = (0.0, np.inf) if metric in UNBOUNDED else (0.0, 1.0)
+        bounds = (-1.0, 1.0) if metric in CORRELATIONS else bounds
         return [None if np.isnan(v) else v for v in mean_ci(np.array(values), bounds=bounds)]
 
     return {
