@@ -4,7 +4,7 @@ max_horizon: 16
 ego_tokens: 4
 action_tokens: 3
 steer_scale: 0.05       # the action encoder reads steer / steer_scale (lane changes steer 0.04-0.12)
-ego_target_scales: [15.0, 25.0, 2.0, 0.1]  # L_ego's units: speed [m/s], dx, dy [m], heading change [rad] (about each one's RMS over the horizon)
+ego_target_scales: [30.0, 50.0, 2.0, 0.1]  # L_ego's units: speed [m/s], dx, dy [m], heading change [rad]
 semantic_guidance: true # Eq. 4 fusion of the segmentation logits into the event decoder
 seg_decoder: true       # the segmentation branch and its loss (Table 4)
 decode_observed: true   # the decoders also learn from the encoded current frame (step 0)
