@@ -108,25 +108,36 @@ def test_a_checkpoint_without_event_counts_loads_with_none_counted(tmp_path) -> 
 
 
 def test_a_checkpoint_from_before_the_model_switches_keeps_its_dynamics(tmp_path) -> None:
-    module = WorldModelModule(dataclasses.asdict(preset("smoke", residual_dynamics=False)))
+    units = {"steer_scale": 1.0, "ego_target_scales": (30.0, 50.0, 10.0, 1.0)}
+    cfg = preset("smoke", residual_dynamics=False, **units)
+    module = WorldModelModule(dataclasses.asdict(cfg))
     trainer = L.Trainer(accelerator="cpu", logger=False, enable_progress_bar=False)
     trainer.strategy.connect(module)
     trainer.save_checkpoint(tmp_path / "new.ckpt")
     checkpoint = torch.load(tmp_path / "new.ckpt", weights_only=False)
-    for name in ("residual_dynamics", "decode_observed", "seg_class_balance"):
+    for name in ("residual_dynamics", "decode_observed", "seg_class_balance", *units):
         del checkpoint["hyper_parameters"]["model"][name]
     torch.save(checkpoint, tmp_path / "old.ckpt")
     restored = WorldModelModule.load_from_checkpoint(tmp_path / "old.ckpt")
     cfg = restored.model.cfg
     assert not (cfg.residual_dynamics or cfg.decode_observed or cfg.seg_class_balance)
+    assert (cfg.steer_scale, cfg.ego_target_scales) == tuple(units.values())
     assert restored.hparams.model["residual_dynamics"] is False
     assert restored.model.encoder.cfg is cfg and restored.model.event_decoder.cfg is cfg
     state = torch.randn(1, cfg.state_tokens, cfg.d_model)
     actions = torch.rand(1, 2, 3, 3)
-    with torch.no_grad():  # the next state itself, as it was trained: the saved module's rollout
+    # The next state itself, from steer as it comes, as it was trained: the saved module's rollout.
+    with torch.no_grad():
         torch.testing.assert_close(
             restored.model.rollout(None, state, actions), module.model.rollout(None, state, actions)
         )
+        bev, ego = (
+            torch.rand(1, cfg.history, cfg.bev_channels, 64, 64),
+            torch.randn(1, cfg.history, 7),
+        )
+        inputs = (bev, ego, torch.rand(1, cfg.history - 1, 3), actions)
+        old, new = restored.model.predict(*inputs), module.model.predict(*inputs)
+        torch.testing.assert_close(old.displacement, new.displacement)  # in the units it had
     fresh = WorldModelModule.load_from_checkpoint(tmp_path / "new.ckpt")
     assert fresh.model.cfg == module.model.cfg  # a checkpoint that saved them keeps them
 

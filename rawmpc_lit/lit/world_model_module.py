@@ -23,8 +23,11 @@ LEGACY_MODEL_SWITCHES = {
     "residual_dynamics": False,
     "decode_observed": False,
     "seg_class_balance": False,
+    "steer_scale": 1.0,
+    "ego_target_scales": (30.0, 50.0, 10.0, 1.0),
 }
-"""What a checkpoint saved before these world-model switches existed was trained with."""
+"""What a checkpoint saved before these world-model switches and units existed was trained
+with."""
 
 
 class WorldModelModule(L.LightningModule):
@@ -44,7 +47,7 @@ class WorldModelModule(L.LightningModule):
     (integers, untouched by precision casts) are part of the checkpoint, so a resumed run goes on
     with them; a checkpoint from before they existed loads with none counted. Under several
     devices each counts its own batches. A checkpoint from before the model switches of
-    ``LEGACY_MODEL_SWITCHES`` loads with them off.
+    ``LEGACY_MODEL_SWITCHES`` loads with them as they were.
     """
 
     def __init__(

@@ -24,15 +24,13 @@ class WorldModelConfig:
     ff_mult: int = 2
     ego_tokens: int = 4
     action_tokens: int = 3
-    steer_scale: float = 1.0
+    steer_scale: float = 0.05
     """The action encoder reads ``steer / steer_scale``: the steering that drives (lane changes
-    0.04-0.12 of the [-1, 1] range) is then about as large as the pedals' inputs. The default
-    here is the encoder's before the value existed (older checkpoints load as they were
-    trained); ``conf/model/default.yaml`` sets the one used."""
-    ego_target_scales: tuple[float, float, float, float] = (30.0, 50.0, 10.0, 1.0)
+    0.04-0.12 of the [-1, 1] range) is then about as large as the pedals' inputs."""
+    ego_target_scales: tuple[float, float, float, float] = (30.0, 50.0, 2.0, 0.1)
     """Normalisers of the ego decoder's targets (speed [m/s], dx, dy [m] in the current ego
     frame, heading change [rad]): each target's squared error in ``L_ego`` is in these units, so
-    they weigh the targets against each other. Default as for ``steer_scale``."""
+    they weigh the targets against each other."""
     history: int = 5
     """Observed steps the world model conditions on."""
     max_horizon: int = 16

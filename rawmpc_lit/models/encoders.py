@@ -60,10 +60,8 @@ class ActionEncoder(nn.Module):
         super().__init__()
         self.cfg = cfg
         self.proj = nn.Linear(3, cfg.action_tokens * cfg.d_model)
-        self.register_buffer(
-            "input_scale", torch.tensor([1.0 / cfg.steer_scale, 1.0, 1.0]), persistent=False
-        )
 
     def forward(self, action: torch.Tensor) -> torch.Tensor:
-        out = self.proj(action * self.input_scale)
+        scaled = torch.cat([action[..., :1] / self.cfg.steer_scale, action[..., 1:]], dim=-1)
+        out = self.proj(scaled)
         return out.reshape(*action.shape[:-1], self.cfg.action_tokens, self.cfg.d_model)
