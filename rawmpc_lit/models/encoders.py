@@ -62,6 +62,7 @@ class ActionEncoder(nn.Module):
         self.proj = nn.Linear(3, cfg.action_tokens * cfg.d_model)
 
     def forward(self, action: torch.Tensor) -> torch.Tensor:
-        scaled = torch.cat([action[..., :1] / self.cfg.steer_scale, action[..., 1:]], dim=-1)
+        steer = action[..., :1] * (1.0 / self.cfg.steer_scale)
+        scaled = torch.cat([steer, action[..., 1:]], dim=-1)
         out = self.proj(scaled)
         return out.reshape(*action.shape[:-1], self.cfg.action_tokens, self.cfg.d_model)
