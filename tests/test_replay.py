@@ -183,3 +183,21 @@ def test_a_branch_is_stored_as_its_own_episode_after_the_history_it_starts_from(
     markers = windows["ego"][..., 0].numpy()
     crossing = (markers >= 10).any(axis=1) & np.isin(markers, [0, 1, 1.5]).any(axis=1)
     assert not crossing.any() and (markers >= 10).any()
+
+
+def test_a_saved_buffer_loads_as_it_was_and_its_empty_slots_take_no_room(tmp_path) -> None:
+    buffer = ReplayBuffer(capacity=400)
+    buffer.add(3, frames(3, 0, 12))
+    buffer.add(4, frames(4, 0, 9), warmup=True)
+    buffer.add(3, frames(3, 12, 5))
+    path = tmp_path / "buffer.npz"
+    buffer.save(path)
+    loaded = ReplayBuffer.load(path)
+    assert (len(loaded), loaded.capacity) == (len(buffer), buffer.capacity)
+    for key in ReplayBuffer._ARRAYS:
+        np.testing.assert_array_equal(getattr(loaded, key), getattr(buffer, key))
+    np.testing.assert_array_equal(loaded.valid_starts(6), buffer.valid_starts(6))
+    loaded.add(3, frames(3, 17, 2))  # it goes on where the saved one stopped
+    check_windows(loaded, length=6)
+    raw = sum(getattr(buffer, key).nbytes for key in ReplayBuffer._ARRAYS)
+    assert path.stat().st_size < raw / 20  # 26 of 400 slots filled, constant rasters
