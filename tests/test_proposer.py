@@ -125,36 +125,6 @@ def test_the_reconstruction_is_the_mean_squared_error_over_the_sequence() -> Non
     assert losses["total"].item() == pytest.approx(0.5 / 3 + 0.1 * losses["kl"].item())
 
 
-def test_the_reconstruction_scores_steer_in_units_of_steer_scale() -> None:
-    """The same zero decoder against A+ steering 0.05 (pedals 0): in units of steer_scale 0.05
-    the steer error is 1 per value, so (1 + 0.25 + 0.25) / 3; read plainly (steer_scale 1) it
-    would be (0.0025 + 0.25 + 0.25) / 3."""
-    positive = torch.tensor([0.05, 0.0, 0.0]).repeat(2, 4, 1)
-    bev, ego = torch.rand(2, *BEV_SHAPE), torch.randn(2, 7)
-    for steer_scale, expected in ((0.05, 1.5 / 3), (1.0, 0.5025 / 3)):
-        proposer = ActionProposer(preset("smoke", steer_scale=steer_scale), horizon=4)
-        for weight in proposer.decoder.parameters():
-            torch.nn.init.zeros_(weight)
-        losses = proposer_losses(proposer, bev, ego, positive, None, 0.1, 0.1, 0.3)
-        assert losses["reconstruction"].item() == pytest.approx(expected)
-
-
-def test_the_posterior_reads_steer_in_units_of_steer_scale() -> None:
-    """A posterior with steer_scale 0.05 given steer 0.05 is the one with steer_scale 1 given
-    steer 1 (same weights)."""
-    torch.manual_seed(0)
-    scaled = ActionProposer(preset("smoke", steer_scale=0.05), horizon=4)
-    plain = ActionProposer(preset("smoke", steer_scale=1.0), horizon=4)
-    plain.load_state_dict(scaled.state_dict())
-    context = torch.randn(2, scaled.context[0].out_features)
-    actions = torch.tensor([0.05, 0.3, 0.0]).repeat(2, 4, 1)
-    unit_steer = torch.tensor([1.0, 0.3, 0.0]).repeat(2, 4, 1)
-    a, b = scaled.encode(context, actions), plain.encode(context, unit_steer)
-    torch.testing.assert_close(a.mu, b.mu)
-    torch.testing.assert_close(a.sigma, b.sigma)
-    assert not torch.allclose(plain.encode(context, actions).mu, a.mu)
-
-
 def test_proposer_learns_to_propose_the_positive() -> None:
     torch.manual_seed(0)
     proposer = ActionProposer(preset("smoke"), horizon=4)

@@ -5,8 +5,7 @@ each batch holds the current frames, their positive ``A+`` and, for the ``pos_ne
 the negatives. Without negatives (``positive_only``, ``expert``; Table 6) the contrastive term is
 dropped. ``beta`` rises linearly from 0 to ``beta_max`` over ``max_steps``.
 
-Validation, on held-out labelled states, in the world model's action units (those the
-reconstruction is scored in): ``val_mse``, how far the plan decoded from the prior's
+Validation, on held-out labelled states: ``val_mse``, how far the plan decoded from the prior's
 mean is from ``A+``, against ``val_label_variance``, the MSE of the best constant plan (a
 proposer that ignores the state scores that); ``val_best_mse``, the MSE of the closest of
 ``proposals`` sampled plans; ``val_spread``, their standard deviation within a state (0: the
@@ -64,20 +63,18 @@ class ProposerModule(L.LightningModule):
         return losses["total"]
 
     def validation_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
-        proposer, bev = self.proposer, batch["bev"].float()
-        positive = proposer.in_units(batch["positive"])
-        context = proposer.condition(bev, batch["ego"])
-        prior = proposer.conditional_prior(context)
-        mean_plan = proposer.in_units(proposer.decode(context, prior.mu))
+        bev, positive = batch["bev"].float(), batch["positive"]
+        context = self.proposer.condition(bev, batch["ego"])
+        prior = self.proposer.conditional_prior(context)
+        mean_plan = self.proposer.decode(context, prior.mu)
         generator = torch.Generator(device=bev.device).manual_seed(0)
-        plans = proposer.propose(bev, batch["ego"], self.hparams.proposals, generator)
-        plans = proposer.in_units(plans)
+        plans = self.proposer.propose(bev, batch["ego"], self.hparams.proposals, generator)
         scores = {
             "val_mse": F.mse_loss(mean_plan, positive),
             "val_best_mse": (plans - positive[:, None]).pow(2).mean(dim=(-2, -1)).amin(1).mean(),
             "val_label_variance": (positive - positive.mean(dim=0)).pow(2).mean(),
             "val_spread": plans.std(dim=1).mean(),
-            "val_kl": kl_divergence(proposer.encode(context, batch["positive"]), prior).mean(),
+            "val_kl": kl_divergence(self.proposer.encode(context, positive), prior).mean(),
         }
         for name, value in scores.items():
             self.log(f"proposer/{name}", value, batch_size=positive.shape[0])

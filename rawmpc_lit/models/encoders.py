@@ -25,13 +25,6 @@ def ego_features(ego: torch.Tensor) -> torch.Tensor:
 EGO_FEATURES = 6
 
 
-def in_action_units(action: torch.Tensor, steer_scale: float) -> torch.Tensor:
-    """``(..., 3)`` (steer, throttle, brake) with steer divided by ``steer_scale``: the units the
-    world model reads actions in and the proposer reconstructs them in."""
-    steer = action[..., :1] * (1.0 / steer_scale)
-    return torch.cat([steer, action[..., 1:]], dim=-1)
-
-
 class StateEncoder(nn.Module):
     """``(bev, ego)`` -> ``(..., state_tokens, d_model)``: patch-embedded BEV tokens, then the
     ego tokens."""
@@ -69,5 +62,7 @@ class ActionEncoder(nn.Module):
         self.proj = nn.Linear(3, cfg.action_tokens * cfg.d_model)
 
     def forward(self, action: torch.Tensor) -> torch.Tensor:
-        out = self.proj(in_action_units(action, self.cfg.steer_scale))
+        steer = action[..., :1] * (1.0 / self.cfg.steer_scale)
+        scaled = torch.cat([steer, action[..., 1:]], dim=-1)
+        out = self.proj(scaled)
         return out.reshape(*action.shape[:-1], self.cfg.action_tokens, self.cfg.d_model)

@@ -4,10 +4,7 @@ Posterior ``q(z | A, s)``, conditional prior ``p(z | s)`` and decoder ``p(A | z,
 latent; at test time the decoder turns prior samples into the N candidate sequences. Training
 (Eq. 13-15): reconstruct the positive ``A+`` only, ``beta * KL(q+ || p^c)``, and an InfoNCE term
 anchored on ``q+`` that pulls the prior towards it and pushes the negatives' posteriors away, with
-Wasserstein-2 distances between the diagonal Gaussians. The posterior reads, and the
-reconstruction scores, action sequences in the world model's action units (steer divided by
-``cfg.steer_scale``), so a steering error weighs about as much as a pedal error of the same share
-of what drives.
+Wasserstein-2 distances between the diagonal Gaussians.
 """
 
 from __future__ import annotations
@@ -19,7 +16,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from rawmpc_lit.models.config import WorldModelConfig
-from rawmpc_lit.models.encoders import StateEncoder, in_action_units
+from rawmpc_lit.models.encoders import StateEncoder
 
 
 @dataclass
@@ -65,7 +62,6 @@ class ActionProposer(nn.Module):
     def __init__(self, cfg: WorldModelConfig, horizon: int, latent: int = 32, hidden: int = 128):
         super().__init__()
         self.horizon, self.latent = horizon, latent
-        self.steer_scale = cfg.steer_scale
         self.state = StateEncoder(cfg)
         d = cfg.d_model
         self.context = nn.Sequential(nn.Linear(d, hidden), nn.GELU())
@@ -88,13 +84,9 @@ class ActionProposer(nn.Module):
         """Context ``c(s)`` ``(B, hidden)`` of the current observation."""
         return self.context(self.state(bev, ego).mean(dim=1))
 
-    def in_units(self, actions: torch.Tensor) -> torch.Tensor:
-        """``actions`` ``(..., 3)`` in the world model's action units (steer / steer_scale)."""
-        return in_action_units(actions, self.steer_scale)
-
     def encode(self, context: torch.Tensor, actions: torch.Tensor) -> Gaussian:
         """``q(z | A, s)`` for ``actions`` ``(B, ..., H, 3)`` (``context`` is broadcast)."""
-        flat = self.in_units(actions).flatten(-2)
+        flat = actions.flatten(-2)
         return self._gaussian(self.posterior(torch.cat([_broadcast(context, flat), flat], dim=-1)))
 
     def conditional_prior(self, context: torch.Tensor) -> Gaussian:
@@ -145,17 +137,15 @@ def proposer_losses(
 ) -> dict[str, torch.Tensor]:
     """Eq. 15: ``E_q+[-log p(A+ | z, s)] + beta KL(q+ || p^c) + lambda L_c``.
 
-    The reconstruction term is the Gaussian negative log-likelihood up to a constant: an MSE,
-    averaged over the sequence's ``H x 3`` values in the world model's action units (a fixed
-    standard deviation per action dimension: ``steer_scale`` for steer, 1 for the pedals).
-    Negatives are encoded but never reconstructed. ``negatives=None`` (the "positive only" and
-    "expert" supervisions of Table 6) drops the contrastive term.
+    The reconstruction term is the Gaussian negative log-likelihood up to a constant (an MSE,
+    averaged over the sequence's ``H x 3`` values); negatives are encoded but never
+    reconstructed. ``negatives=None`` (the "positive only" and "expert" supervisions of Table 6)
+    drops the contrastive term.
     """
     context = model.condition(bev, ego)
     q_pos = model.encode(context, positive)
     prior = model.conditional_prior(context)
-    decoded = model.decode(context, q_pos.sample())
-    reconstruction = F.mse_loss(model.in_units(decoded), model.in_units(positive))
+    reconstruction = F.mse_loss(model.decode(context, q_pos.sample()), positive)
     kl = kl_divergence(q_pos, prior).mean()
     losses = {"reconstruction": reconstruction, "kl": kl}
     total = reconstruction + beta * kl
