@@ -175,28 +175,25 @@ def cat_costs(costs: list[CostBreakdown], dim: int = 0) -> CostBreakdown:
     )
 
 
+def _combined(probes: Iterable[Probe], cost_dim: int, combine) -> Probe:
+    """``probes`` as one: their costs concatenated along ``cost_dim``, their arrays by
+    ``combine`` (``np.concatenate`` or ``np.stack``)."""
+    predicted, true, *arrays = zip(*probes, strict=True)
+    return Probe(
+        cat_costs(list(predicted), cost_dim),
+        cat_costs(list(true), cost_dim),
+        *(combine(field) for field in arrays),
+    )
+
+
 def joined(*probes: Probe) -> Probe:
     """One state's probes of several sources as one probe of all their candidates, in order."""
-    predicted, true, collides, predicted_end, true_end = zip(*probes, strict=True)
-    return Probe(
-        cat_costs(list(predicted), 1),
-        cat_costs(list(true), 1),
-        np.concatenate(collides),
-        np.concatenate(predicted_end),
-        np.concatenate(true_end),
-    )
+    return _combined(probes, 1, np.concatenate)
 
 
 def stacked(probes: list[Probe]) -> Probe:
     """The probes of single states as one probe of them all."""
-    predicted, true, collides, predicted_end, true_end = zip(*probes, strict=True)
-    return Probe(
-        cat_costs(list(predicted)),
-        cat_costs(list(true)),
-        np.stack(collides),
-        np.stack(predicted_end),
-        np.stack(true_end),
-    )
+    return _combined(probes, 0, np.stack)
 
 
 def probe_run(
