@@ -45,6 +45,7 @@ proposer:
   num_samples: 50
   negatives: 5
   beta_max: 0.1
+  reconstruction: mean  # Eq. 15's -log p(A+|z,s): sum (the paper's unit-variance Gaussian NLL) | mean (ours: the squared error averaged over H x 3 values, 1/15 of sum's weight at H = 10)
   contrastive_weight: 0.1
   tau: 0.3
   lr: 1.0e-3

@@ -125,6 +125,21 @@ def test_the_reconstruction_is_the_mean_squared_error_over_the_sequence() -> Non
     assert losses["total"].item() == pytest.approx(0.5 / 3 + 0.1 * losses["kl"].item())
 
 
+def test_the_summed_reconstruction_is_the_unit_gaussian_nll() -> None:
+    """The same zero decoder: each of the 4 x 3 values misses by 0, 0.5 or 0.5, so half the
+    summed squared error is 0.5 * 4 * 0.5 = 1.0 per sequence."""
+    proposer = ActionProposer(preset("smoke"), horizon=4)
+    for weight in proposer.decoder.parameters():
+        torch.nn.init.zeros_(weight)
+    bev, ego = torch.rand(2, *BEV_SHAPE), torch.randn(2, 7)
+    losses = proposer_losses(
+        proposer, bev, ego, torch.zeros(2, 4, 3), None, 0.1, 0.1, 0.3, reconstruction="sum"
+    )
+    assert losses["reconstruction"].item() == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="reconstruction must be one of"):
+        proposer_losses(proposer, bev, ego, torch.zeros(2, 4, 3), None, 0.1, 0.1, 0.3, "max")
+
+
 def test_proposer_learns_to_propose_the_positive() -> None:
     torch.manual_seed(0)
     proposer = ActionProposer(preset("smoke"), horizon=4)

@@ -3,7 +3,8 @@
 Trains the cVAE (Eq. 15) on states the frozen world model has labelled (``ProposerDataModule``):
 each batch holds the current frames, their positive ``A+`` and, for the ``pos_neg`` supervision,
 the negatives. Without negatives (``positive_only``, ``expert``; Table 6) the contrastive term is
-dropped. ``beta`` rises linearly from 0 to ``beta_max`` over ``max_steps``.
+dropped. ``beta`` rises linearly from 0 to ``beta_max`` over ``max_steps``; ``reconstruction``
+says how Eq. 15's reconstruction term sums the sequence (``proposer_losses``).
 
 Validation, on held-out labelled states: ``val_mse``, how far the plan decoded from the prior's
 mean is from ``A+``, against ``val_label_variance``, the MSE of the best constant plan (a
@@ -21,7 +22,12 @@ import lightning as L
 import torch
 import torch.nn.functional as F
 
-from rawmpc_lit.models.proposer import ActionProposer, kl_divergence, proposer_losses
+from rawmpc_lit.models.proposer import (
+    ActionProposer,
+    check_reconstruction,
+    kl_divergence,
+    proposer_losses,
+)
 from rawmpc_lit.models.world_model import WorldModel
 
 
@@ -37,9 +43,11 @@ class ProposerModule(L.LightningModule):
         lr: float = 1e-3,
         max_steps: int = 1000,
         proposals: int = 10,
+        reconstruction: str = "mean",
     ) -> None:
         """``world_model`` gives the sizes of the proposer's state encoder (its config)."""
         super().__init__()
+        check_reconstruction(reconstruction)
         self.save_hyperparameters(ignore=["world_model"])
         self.proposer = ActionProposer(world_model.cfg, horizon, latent)
 
@@ -55,6 +63,7 @@ class ProposerModule(L.LightningModule):
             beta,
             hp.contrastive_weight,
             hp.tau,
+            hp.reconstruction,
         )
         size = batch["positive"].shape[0]
         for name, value in losses.items():

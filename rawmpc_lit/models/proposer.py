@@ -125,6 +125,15 @@ def _broadcast(context: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
     return context.reshape(shape).expand(*like.shape[:-1], -1)
 
 
+RECONSTRUCTIONS = ("mean", "sum")
+
+
+def check_reconstruction(reconstruction: str) -> str:
+    if reconstruction not in RECONSTRUCTIONS:
+        raise ValueError(f"reconstruction must be one of {RECONSTRUCTIONS}, got {reconstruction!r}")
+    return reconstruction
+
+
 def proposer_losses(
     model: ActionProposer,
     bev: torch.Tensor,
@@ -134,21 +143,28 @@ def proposer_losses(
     beta: float,
     contrastive_weight: float,
     tau: float,
+    reconstruction: str = "mean",
 ) -> dict[str, torch.Tensor]:
     """Eq. 15: ``E_q+[-log p(A+ | z, s)] + beta KL(q+ || p^c) + lambda L_c``.
 
-    The reconstruction term is the Gaussian negative log-likelihood up to a constant (an MSE,
-    averaged over the sequence's ``H x 3`` values); negatives are encoded but never
-    reconstructed. ``negatives=None`` (the "positive only" and "expert" supervisions of Table 6)
-    drops the contrastive term.
+    The reconstruction term: ``"sum"`` is the negative log-likelihood of a unit-variance
+    Gaussian decoder up to a constant (half the squared error summed over the sequence's
+    ``H x 3`` values); ``"mean"`` (ours, the default) averages the squared error instead, which
+    weighs it 2 / (3 H) as much against the KL term, and the latent collapses. Negatives are
+    encoded but never reconstructed. ``negatives=None`` (the "positive only" and "expert"
+    supervisions of Table 6) drops the contrastive term.
     """
+    check_reconstruction(reconstruction)
     context = model.condition(bev, ego)
     q_pos = model.encode(context, positive)
     prior = model.conditional_prior(context)
-    reconstruction = F.mse_loss(model.decode(context, q_pos.sample()), positive)
+    squared = (model.decode(context, q_pos.sample()) - positive).pow(2).flatten(1)
+    reconstruction_loss = (
+        squared.mean() if reconstruction == "mean" else 0.5 * squared.sum(1).mean()
+    )
     kl = kl_divergence(q_pos, prior).mean()
-    losses = {"reconstruction": reconstruction, "kl": kl}
-    total = reconstruction + beta * kl
+    losses = {"reconstruction": reconstruction_loss, "kl": kl}
+    total = reconstruction_loss + beta * kl
     if negatives is not None:
         contrastive = info_nce(q_pos, prior, model.encode(context, negatives), tau).mean()
         losses["contrastive"] = contrastive

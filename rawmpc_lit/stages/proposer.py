@@ -48,6 +48,7 @@ def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         tau=p.tau,
         lr=p.lr,
         max_steps=p.steps,
+        reconstruction=p.reconstruction,
     )
     trainer = L.Trainer(
         accelerator=cfg.trainer.accelerator,
