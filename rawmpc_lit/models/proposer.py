@@ -128,10 +128,10 @@ def _broadcast(context: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
 RECONSTRUCTIONS = ("mean", "sum")
 
 
-def check_reconstruction(reconstruction: str) -> str:
+def check_reconstruction(reconstruction: str) -> None:
+    """Raise unless ``reconstruction`` names one of ``RECONSTRUCTIONS`` (``proposer_losses``)."""
     if reconstruction not in RECONSTRUCTIONS:
         raise ValueError(f"reconstruction must be one of {RECONSTRUCTIONS}, got {reconstruction!r}")
-    return reconstruction
 
 
 def proposer_losses(
