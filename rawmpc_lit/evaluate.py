@@ -38,6 +38,13 @@ def trained_run(cfg: DictConfig) -> Path | None:
     if checkpoint.resolve() != Path(cfg.run_dir).resolve():
         if not train.is_trained(cfg, checkpoint):
             raise FileNotFoundError(f"{checkpoint} is not a finished {cfg.agent.name} run")
+        gone = sorted(p.name for p in checkpoint.iterdir() if p.is_symlink() and not p.exists())
+        if gone:
+            raise FileNotFoundError(
+                f"{checkpoint} links artifacts that are gone ({', '.join(gone)}): their stage "
+                "was removed from the stage cache (python -m rawmpc_lit.stage_cache prune); "
+                "rerun the training of that run's config.yaml to restore them"
+            )
         trained_with = env_configs.sensor(OmegaConf.load(checkpoint / "config.yaml"))
         shown = env_configs.sensor(cfg)
         if trained_with != shown:

@@ -8,8 +8,9 @@ whose artifacts a later stage links (the proposer links the world model's checkp
 buffer) goes with every stage after it, so no cached stage is left pointing at files that are
 gone; a stage a training holds (its lock) is never removed, nor any stage before it. A run
 directory links its stages' artifacts: after a prune, a run of a removed stage is left with
-dangling links until ``python -m rawmpc_lit.train`` (or an ``evaluate`` or sweep of the same
-config) retrains the stage in the same cache directory and links it again.
+dangling links (``evaluate checkpoint=<it>`` says so) until ``python -m rawmpc_lit.train`` (or an
+``evaluate`` or sweep of the same config) retrains the stage in the same cache directory and
+links it again.
 """
 
 from __future__ import annotations

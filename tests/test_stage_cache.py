@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import json
 import os
 import threading
 from pathlib import Path
 
 import pytest
+from hydra import compose, initialize_config_dir
 
 from rawmpc_lit import stage_cache
+from rawmpc_lit.evaluate import trained_run
+from rawmpc_lit.paths import CONFIG_DIR
 from rawmpc_lit.stages import exclusive
 
 
@@ -109,6 +113,19 @@ def test_a_run_that_takes_a_stage_from_the_cache_marks_it_used(cache) -> None:
         pass
     used = {s.key: s.last_used for s in stage_cache.scan(cache)}
     assert used["a"] > used["c"] == 300.0
+
+
+def test_evaluating_a_run_whose_stage_was_pruned_says_so(tmp_path) -> None:
+    run_dir = tmp_path / "trained"
+    run_dir.mkdir()
+    (run_dir / "summary.json").write_text(
+        json.dumps({"stages": {"world_model_stage": {}, "proposer_stage": {}}})
+    )
+    (run_dir / "world_model.ckpt").symlink_to(tmp_path / "cache" / "pruned" / "world_model.ckpt")
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(config_name="evaluate", overrides=[f"checkpoint={run_dir}"])
+    with pytest.raises(FileNotFoundError, match=r"gone \(world_model.ckpt\).*stage cache"):
+        trained_run(cfg)
 
 
 def test_the_command_lists_and_prunes(cache, capsys) -> None:
