@@ -21,7 +21,7 @@ import shutil
 import sys
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from omegaconf import OmegaConf
@@ -42,7 +42,7 @@ class CachedStage:
     last_used: float
     """When a run last trained it or took it from the cache (epoch seconds)."""
     finished: bool
-    links_to: frozenset[Path] = field(default_factory=frozenset)
+    links_to: frozenset[Path]
     """The stage directories whose artifacts it links."""
 
     @property
