@@ -173,17 +173,9 @@ def describe(stage: CachedStage) -> str:
     if not config.exists():
         return ""
     cfg = OmegaConf.load(config)
-    parts = [
-        f"{name}={OmegaConf.select(cfg, key)}"
-        for name, key in (
-            ("agent", "agent.name"),
-            ("env", "env.name"),
-            ("seed", "seed"),
-            ("budget", "train.budget"),
-        )
-        if OmegaConf.select(cfg, key) is not None
-    ]
-    return " ".join(parts)
+    keys = {"agent": "agent.name", "env": "env.name", "seed": "seed", "budget": "train.budget"}
+    values = {name: OmegaConf.select(cfg, key) for name, key in keys.items()}
+    return " ".join(f"{name}={value}" for name, value in values.items() if value is not None)
 
 
 def table(stages: Sequence[CachedStage], now: float, busy: Iterable[Path] = ()) -> str:
