@@ -54,6 +54,9 @@ def test_scan_sees_sizes_uses_and_links(cache) -> None:
     assert b.links_to == {a.path.resolve()} and not a.links_to and not c.links_to
     assert (a.last_used, b.last_used, c.last_used) == (100.0, 200.0, 300.0)
     assert all(s.finished for s in stages) and b.stage == "proposer_stage"
+    (b.path / "config.yaml").write_text("seed: 3\nagent: {name: rawmpc}\ntrain: {budget: 3000}\n")
+    assert stage_cache.describe(b) == "agent=rawmpc seed=3 budget=3000"  # no env key: left out
+    assert stage_cache.describe(a) == ""
 
 
 def test_a_pruned_stage_takes_the_stages_that_link_it(cache) -> None:
