@@ -20,7 +20,8 @@ import fcntl
 import shutil
 import sys
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -80,18 +81,27 @@ def _own_bytes(directory: Path) -> int:
     )
 
 
-def in_use(stage: CachedStage) -> bool:
-    """Whether a training holds the stage's lock now."""
-    lock = stage.path / LOCK
-    if not lock.exists():
-        return False
-    with open(lock, "a") as handle:
+@contextmanager
+def _lock_if_free(stage_dir: Path) -> Iterator[bool]:
+    """Take the stage's lock without waiting: yields whether it was free (then held until exit)."""
+    with open(stage_dir / LOCK, "a") as handle:
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            return True
-        fcntl.flock(handle, fcntl.LOCK_UN)
-    return False
+            yield False
+            return
+        try:
+            yield True
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def in_use(stage: CachedStage) -> bool:
+    """Whether a training holds the stage's lock now."""
+    if not (stage.path / LOCK).exists():
+        return False
+    with _lock_if_free(stage.path) as free:
+        return not free
 
 
 def _closure(start: Iterable[Path], edges: dict[Path, set[Path]]) -> set[Path]:
@@ -154,10 +164,8 @@ def remove(stages: Sequence[CachedStage]) -> list[CachedStage]:
     for stage in sorted(stages, key=lambda s: len(s.links_to), reverse=True):
         if stage.path.resolve() in kept:
             continue
-        with open(stage.path / LOCK, "a") as handle:
-            try:
-                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
+        with _lock_if_free(stage.path) as free:
+            if not free:
                 kept.add(stage.path.resolve())
                 kept.update(stage.links_to)
                 continue
