@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from helpers import BEV_SHAPE
 
+from rawmpc_lit.bench.buffer import save_every_slot
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.lit.windows import as_frames
 
@@ -185,6 +186,13 @@ def test_a_branch_is_stored_as_its_own_episode_after_the_history_it_starts_from(
     assert not crossing.any() and (markers >= 10).any()
 
 
+def _assert_same(loaded: ReplayBuffer, buffer: ReplayBuffer) -> None:
+    assert (len(loaded), loaded.capacity) == (len(buffer), buffer.capacity)
+    for key in ReplayBuffer._ARRAYS:
+        np.testing.assert_array_equal(getattr(loaded, key), getattr(buffer, key))
+    np.testing.assert_array_equal(loaded.valid_starts(6), buffer.valid_starts(6))
+
+
 def test_a_saved_buffer_loads_as_it_was_and_its_empty_slots_take_no_room(tmp_path) -> None:
     buffer = ReplayBuffer(capacity=400)
     buffer.add(3, frames(3, 0, 12))
@@ -193,11 +201,32 @@ def test_a_saved_buffer_loads_as_it_was_and_its_empty_slots_take_no_room(tmp_pat
     path = tmp_path / "buffer.npz"
     buffer.save(path)
     loaded = ReplayBuffer.load(path)
-    assert (len(loaded), loaded.capacity) == (len(buffer), buffer.capacity)
-    for key in ReplayBuffer._ARRAYS:
-        np.testing.assert_array_equal(getattr(loaded, key), getattr(buffer, key))
-    np.testing.assert_array_equal(loaded.valid_starts(6), buffer.valid_starts(6))
+    _assert_same(loaded, buffer)
     loaded.add(3, frames(3, 17, 2))  # it goes on where the saved one stopped
     check_windows(loaded, length=6)
     raw = sum(getattr(buffer, key).nbytes for key in ReplayBuffer._ARRAYS)
     assert path.stat().st_size < raw / 20  # 26 of 400 slots filled, constant rasters
+
+
+def test_a_saved_buffer_that_wrapped_round_loads_as_it_was(tmp_path) -> None:
+    buffer = ReplayBuffer(capacity=30)
+    for episode_id in range(4):
+        buffer.add(episode_id, frames(episode_id, 0, 11))  # 44 frames: the oldest 14 are gone
+    path = tmp_path / "buffer.npz"
+    buffer.save(path)
+    loaded = ReplayBuffer.load(path)
+    _assert_same(loaded, buffer)
+    loaded.add(4, frames(4, 0, 7))
+    buffer.add(4, frames(4, 0, 7))
+    _assert_same(loaded, buffer)
+
+
+def test_a_buffer_saved_with_every_slot_still_loads(tmp_path) -> None:
+    """The format before saves kept only the filled slots (``save_every_slot``, the buffer
+    benchmark's reference): every slot, ``meta`` = (next, size)."""
+    buffer = ReplayBuffer(capacity=50)
+    buffer.add(1, frames(1, 0, 8))
+    buffer.add(2, frames(2, 0, 6), warmup=True)
+    path = tmp_path / "old.npz"
+    save_every_slot(buffer, path)
+    _assert_same(ReplayBuffer.load(path), buffer)

@@ -1,4 +1,4 @@
-"""``python -m rawmpc_lit.bench {env,expert,plan} [--json]``: a table, and a JSON line."""
+"""``python -m rawmpc_lit.bench {buffer,env,expert,plan} [--json]``: a table, and a JSON line."""
 
 from __future__ import annotations
 
@@ -8,11 +8,12 @@ import sys
 
 from tabulate import tabulate
 
+from rawmpc_lit.bench import buffer as buffer_bench
 from rawmpc_lit.bench import env as env_bench
 from rawmpc_lit.bench import expert as expert_bench
 from rawmpc_lit.bench import plan as plan_bench
 
-BENCHMARKS = {"env": env_bench, "expert": expert_bench, "plan": plan_bench}
+BENCHMARKS = {"buffer": buffer_bench, "env": env_bench, "expert": expert_bench, "plan": plan_bench}
 
 
 def main(argv: list[str] | None = None) -> int:

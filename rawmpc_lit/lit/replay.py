@@ -18,6 +18,7 @@ last step of the horizon.
 
 from __future__ import annotations
 
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -27,6 +28,10 @@ import torch
 from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.env.raster import DEFAULT_SENSOR
 from rawmpc_lit.lit.windows import clamped_offsets
+
+SAVE_COMPRESSLEVEL = 3
+"""zlib's level for ``ReplayBuffer.save``: on a laptop buffer's filled slots its default, 6,
+takes 2.3 times as long for a file 0.6 times the size."""
 
 
 class ReplayBuffer:
@@ -57,26 +62,37 @@ class ReplayBuffer:
     _ARRAYS = ("bev", "seg", "ego", "events", "actions", "episode", "step", "warmup")
 
     def save(self, path: Path) -> None:
-        """Write the buffer to ``path`` (``.npz``, compressed), atomically. Compressed, the slots
-        not filled yet and the sparse semantic rasters take next to nothing: a laptop-scale
-        world model's 10K-slot buffer is 2 MB on disk instead of 615 MB, and saves and loads
-        faster than uncompressed."""
+        """Write the buffer to ``path`` (``.npz``), atomically: only the filled slots, deflated at
+        ``SAVE_COMPRESSLEVEL``. The world-model stage writes it after every collection. A laptop
+        buffer (3K frames in 10K slots) takes 1.9 MB and saves in a ninth of the time every slot
+        at zlib's default level took, which was 1.5 MB (``python -m rawmpc_lit.bench buffer``)."""
         path = Path(path)
         tmp = path.with_suffix(".tmp.npz")
-        meta = np.array([self._next, self._size])
-        last = np.array(sorted(self._last_step.items()), dtype=np.int64).reshape(-1, 2)
-        np.savez_compressed(
-            tmp, meta=meta, last=last, **{k: getattr(self, k) for k in self._ARRAYS}
-        )
+        arrays = {
+            "meta": np.array([self._next, self._size, self.capacity]),
+            "last": np.array(sorted(self._last_step.items()), dtype=np.int64).reshape(-1, 2),
+            **{k: getattr(self, k)[: self._size] for k in self._ARRAYS},
+        }
+        with zipfile.ZipFile(
+            tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=SAVE_COMPRESSLEVEL
+        ) as archive:
+            for name, array in arrays.items():
+                with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
+                    np.lib.format.write_array(member, np.ascontiguousarray(array))
         tmp.replace(path)
 
     @classmethod
     def load(cls, path: Path) -> ReplayBuffer:
+        """A buffer as ``save`` wrote it (or as it was written before saves kept only the filled
+        slots: every slot, and ``meta`` without the capacity)."""
         data = np.load(path)
-        buffer = cls(len(data["bev"]), data["bev"].shape[1:], data["ego"].shape[1])
+        meta = [int(v) for v in data["meta"]]
+        capacity = meta[2] if len(meta) > 2 else len(data["bev"])
+        buffer = cls(capacity, data["bev"].shape[1:], data["ego"].shape[1])
         for key in cls._ARRAYS:
-            setattr(buffer, key, data[key].copy())
-        buffer._next, buffer._size = (int(v) for v in data["meta"])
+            stored = data[key]
+            getattr(buffer, key)[: len(stored)] = stored
+        buffer._next, buffer._size = meta[:2]
         buffer._last_step = {int(e): int(s) for e, s in data["last"]}
         return buffer
 
