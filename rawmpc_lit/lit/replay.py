@@ -85,15 +85,15 @@ class ReplayBuffer:
     def load(cls, path: Path) -> ReplayBuffer:
         """A buffer as ``save`` wrote it (or as it was written before saves kept only the filled
         slots: every slot, and ``meta`` without the capacity)."""
-        data = np.load(path)
-        meta = [int(v) for v in data["meta"]]
-        capacity = meta[2] if len(meta) > 2 else len(data["bev"])
-        buffer = cls(capacity, data["bev"].shape[1:], data["ego"].shape[1])
-        for key in cls._ARRAYS:
-            stored = data[key]
-            getattr(buffer, key)[: len(stored)] = stored
-        buffer._next, buffer._size = meta[:2]
-        buffer._last_step = {int(e): int(s) for e, s in data["last"]}
+        with np.load(path) as data:
+            meta = [int(v) for v in data["meta"]]
+            capacity = meta[2] if len(meta) > 2 else len(data["bev"])
+            buffer = cls(capacity, data["bev"].shape[1:], data["ego"].shape[1])
+            for key in cls._ARRAYS:
+                stored = data[key]
+                getattr(buffer, key)[: len(stored)] = stored
+            buffer._next, buffer._size = meta[:2]
+            buffer._last_step = {int(e): int(s) for e, s in data["last"]}
         return buffer
 
     def add(self, episode_id: int, frames: Mapping[str, np.ndarray], warmup: bool = False) -> None:
