@@ -16,8 +16,8 @@ def test_the_benchmarks_buffer_holds_the_expert_frames_asked_for() -> None:
     buffer = laptop_buffer(frames=90, capacity=120, episodes=1)
     assert (len(buffer), buffer.capacity) == (90, 120)
     assert buffer.bev[:90].any() and not buffer.bev[90:].any()
-    assert len(set(buffer.episode[:90])) == 2  # a 60-step episode, then its first 30 again
-    np.testing.assert_array_equal(buffer.bev[60:90], buffer.bev[:30])
+    assert len(set(buffer.episode[:90])) == 2  # a 60-step episode's 61 frames, then 29 again
+    np.testing.assert_array_equal(buffer.bev[61:90], buffer.bev[:29])
 
 
 @pytest.mark.slow

@@ -1,7 +1,7 @@
 """Replay-buffer benchmark: the world-model stage saves its buffer after every collection.
 
-A buffer of the laptop preset's shape (``train.capacity`` slots, ``train.budget`` frames filled)
-holds real frames: the IDM/MOBIL expert drives a few highway episodes, and their frames are
+A buffer of a laptop run's shape (``train.capacity`` = 10 000 slots, ``train.budget`` = 3000 frames
+filled) holds real frames: the IDM/MOBIL expert drives a few highway episodes, and their frames are
 repeated until the budget is filled (a frame's raster, 57 KB, is longer than deflate's 32 KB
 window, so a repeat compresses no better than a new frame would). ``ReplayBuffer.save`` /
 ``load`` are timed against the format before it, every slot deflated at zlib's default level
@@ -21,7 +21,7 @@ import numpy as np
 
 from rawmpc_lit.env import make_env
 from rawmpc_lit.lit.replay import ReplayBuffer
-from rawmpc_lit.lit.windows import drive_episode
+from rawmpc_lit.lit.windows import as_frames, drive_episode
 
 UNITS = {
     "frames": "filled slots",
@@ -41,7 +41,7 @@ def laptop_buffer(frames: int, capacity: int, episodes: int = 3) -> ReplayBuffer
     """``frames`` slots of a ``capacity``-slot buffer filled with the expert's highway frames."""
     env = make_env("rawmpc/highway-v0", {"expert_in_info": True})
     driven = [
-        drive_episode(env, lambda obs, info: info["expert_action"], 60, seed=seed)
+        as_frames(drive_episode(env, lambda obs, info: info["expert_action"], 60, seed=seed))
         for seed in range(episodes)
     ]
     env.close()
@@ -50,16 +50,7 @@ def laptop_buffer(frames: int, capacity: int, episodes: int = 3) -> ReplayBuffer
     while len(buffer) < frames:
         episode = driven[episode_id % len(driven)]
         count = min(len(episode["actions"]), frames - len(buffer))
-        buffer.add(
-            episode_id,
-            {
-                "bev": episode["bev"][:count],
-                "seg": episode["seg"][:count],
-                "ego": episode["ego"][:count],
-                "events": episode["events"][:count],
-                "actions": episode["actions"][:count],
-            },
-        )
+        buffer.add(episode_id, {key: values[:count] for key, values in episode.items()})
         episode_id += 1
     return buffer
 

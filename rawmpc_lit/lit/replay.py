@@ -64,8 +64,9 @@ class ReplayBuffer:
     def save(self, path: Path) -> None:
         """Write the buffer to ``path`` (``.npz``), atomically: only the filled slots, deflated at
         ``SAVE_COMPRESSLEVEL``. The world-model stage writes it after every collection. A laptop
-        buffer (3K frames in 10K slots) takes 1.9 MB and saves in a ninth of the time every slot
-        at zlib's default level took, which was 1.5 MB (``python -m rawmpc_lit.bench buffer``)."""
+        buffer (3K frames in 10K slots) takes 1.9 MB and saves in a sixth to a ninth of the time
+        every slot at zlib's default level took, which was 1.5 MB (``python -m rawmpc_lit.bench
+        buffer``)."""
         path = Path(path)
         tmp = path.with_suffix(".tmp.npz")
         arrays = {
