@@ -22,13 +22,13 @@ run: install
 demo: install
 	$(PY) -m rawmpc_lit.demo env=$(ENV)
 
-## The whole test suite, slow end-to-end tests included.
+## The whole test suite, slow end-to-end tests included, one test per core side by side.
 test: install
-	$(PY) -m pytest -m "slow or not slow"
+	$(PY) -m pytest -n auto --dist worksteal -m "slow or not slow"
 
-## The fast default suite only (what `pytest` runs).
+## The fast default suite only (what `pytest` runs), one test per core side by side.
 test-fast: install
-	$(PY) -m pytest
+	$(PY) -m pytest -n auto --dist worksteal
 
 bench: install
 	$(PY) -m rawmpc_lit.bench env

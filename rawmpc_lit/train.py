@@ -105,6 +105,8 @@ def run(cfg: DictConfig) -> Path:
     it is done when its ``done.json`` exists. Concurrent runs take turns at a stage (its lock), so
     it runs once. A killed stage resumes there (the world-model stage
     from its last checkpoint). Runs that share a stage's configuration share its artifacts."""
+    if isinstance(cfg.seed, bool) or not isinstance(cfg.seed, int):
+        raise ValueError(f"seed must be an integer, got {cfg.seed!r}")
     summary: dict[str, Any] = {"stages": {}, "dirs": {}}
     previous: Path | None = None
     for name, fn, stage_dir in stage_dirs(cfg):

@@ -7,6 +7,8 @@ import pytest
 
 os.environ.setdefault("WANDB_MODE", "disabled")
 
+import torch
+
 from rawmpc_lit.env import make_env
 
 CRUISE = np.zeros(3, dtype=np.float32)
@@ -23,3 +25,11 @@ def highway():
 def private_stage_cache(tmp_path, monkeypatch):
     """Every test trains into its own stage cache (``cache_dir`` reads RAWMPC_CACHE)."""
     monkeypatch.setenv("RAWMPC_CACHE", str(tmp_path / "stage-cache"))
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """In a worker of ``pytest -n`` (several tests side by side), torch and the processes a test
+    starts take one thread each, so the tests do not fight over the cores."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        os.environ["OMP_NUM_THREADS"] = "1"
+        torch.set_num_threads(1)

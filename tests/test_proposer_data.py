@@ -16,6 +16,7 @@ from rawmpc_lit.lit.proposer_data import (
     ProposerDataModule,
     label_states,
     pseudo_labels,
+    with_frames,
 )
 from rawmpc_lit.lit.proposer_module import ProposerModule
 from rawmpc_lit.lit.replay import ReplayBuffer
@@ -75,15 +76,29 @@ def test_pseudo_labels_are_the_cheapest_and_the_costliest_candidates() -> None:
 def test_labelled_states_shapes_and_expert_positives_are_the_executed_actions() -> None:
     model, data = world_model(), buffer()
     labels = label_states(model, WEIGHTS, data, 20, 3, num_samples=6, negatives=2, progress=False)
-    assert labels["bev"].shape == (20, *BEV_SHAPE) and labels["ego"].shape == (20, 7)
+    assert set(labels) == {"frame", "positive", "negatives"} and labels["frame"].shape == (20,)
     assert labels["positive"].shape == (20, 3, 3) and labels["negatives"].shape == (20, 2, 3, 3)
     assert labels["positive"][..., 0].abs().max() <= 1 and labels["positive"][..., 1:].min() >= 0
+    assert 0 <= labels["frame"].min() and labels["frame"].max() < len(data)
 
+    # The frames are the buffer's observations of those slots, as a sampled window holds them.
+    states = with_frames(labels, data)
+    assert set(states) == {"bev", "ego", "positive", "negatives"}
+    frame = labels["frame"].numpy()
+    assert states["bev"].dtype == torch.float16 and states["bev"].shape == (20, *BEV_SHAPE)
+    np.testing.assert_array_equal(states["bev"].numpy(), data.bev[frame])
+    np.testing.assert_array_equal(states["ego"].numpy(), data.ego[frame])
+    window = data.sample(4, 5, np.random.default_rng(1), padded_history=5)
+    np.testing.assert_array_equal(window["bev"].half().numpy(), data.bev[window["slot"].numpy()])
+
+    # Expert: the executed actions from each warm-up frame on (episode 0's are (0, t/20, 0)).
     expert = label_states(model, WEIGHTS, data, 10, 3, supervision="expert", progress=False)
-    assert set(expert) == {"bev", "ego", "positive"}
-    positive = expert["positive"].numpy()
-    assert np.all(positive[..., 2] == 0.0)  # warm-up clip only (episode 0)
-    np.testing.assert_allclose(np.diff(positive[..., 1], axis=1), 0.05, atol=1e-6)  # in order
+    assert set(expert) == {"frame", "positive"}
+    frame = expert["frame"].numpy()
+    assert data.warmup[frame].all()
+    np.testing.assert_array_equal(
+        expert["positive"].numpy(), data.actions[frame[:, None] + np.arange(3)]
+    )
 
     again = label_states(model, WEIGHTS, data, 20, 3, num_samples=6, negatives=2, progress=False)
     torch.testing.assert_close(again, labels)  # the seed fixes them
@@ -108,6 +123,8 @@ def test_labels_are_written_once_and_read_back(tmp_path, monkeypatch) -> None:
     first = module()
     first.setup()
     assert path.exists() and not path.with_suffix(".partial").exists()
+    assert set(torch.load(path, weights_only=True)) == {"frame", "positive", "negatives"}
+    assert set(first.labels) == {"bev", "ego", "positive", "negatives"}
 
     def no_labelling(*args, **kwargs):
         raise AssertionError("labelled again although labels.pt exists")

@@ -32,6 +32,7 @@ def check_windows(buffer: ReplayBuffer, length: int, samples: int = 400) -> None
     assert (np.diff(ego[:, :, 1], axis=1) == 1).all(), "a window skips or repeats steps"
     assert windows["actions"].shape == (samples, length - 1, 3)
     np.testing.assert_array_equal(windows["actions"][..., 0].numpy(), ego[:, :-1, 0])
+    np.testing.assert_array_equal(buffer.ego[windows["slot"].numpy()], ego)  # where each lies
 
 
 def test_windows_never_cross_episodes() -> None:

@@ -137,6 +137,13 @@ def test_threads_limit_torch_and_null_leaves_its_default(tmp_path) -> None:
         torch.set_num_threads(before)
 
 
+@pytest.mark.parametrize("seed", ["abc", "1.5", "true"])
+def test_a_seed_that_is_not_an_integer_is_refused_before_any_stage(tmp_path, seed: str) -> None:
+    with pytest.raises(ValueError, match=f"(?i)seed must be an integer, got .*{seed}"):
+        run(smoke_cfg(tmp_path / "run", f"seed={seed}"))
+    assert not (tmp_path / "run").exists()
+
+
 def test_the_world_model_reads_as_many_channels_as_the_env_draws(tmp_path) -> None:
     assert world_model_module(smoke_cfg(tmp_path / "run")).model.cfg.bev_channels == 7
     plain = smoke_cfg(tmp_path / "run", "env.config.observation.velocity_channels=false")

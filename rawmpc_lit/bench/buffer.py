@@ -57,11 +57,10 @@ def laptop_buffer(frames: int, capacity: int, episodes: int = 3) -> ReplayBuffer
 
 def save_every_slot(buffer: ReplayBuffer, path: Path) -> None:
     """The format before: every slot, ``np.savez_compressed`` (zlib's default level)."""
-    last = np.array(sorted(buffer._last_step.items()), dtype=np.int64).reshape(-1, 2)
     np.savez_compressed(
         path,
         meta=np.array([buffer._next, len(buffer)]),
-        last=last,
+        last=buffer.last_steps(),
         **{key: getattr(buffer, key) for key in ReplayBuffer._ARRAYS},
     )
 

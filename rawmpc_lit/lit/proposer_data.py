@@ -10,7 +10,8 @@ warm-up windows with the IDM/MOBIL driver's executed actions instead, with no ne
 
 A share of the labelled states (``val_share``) is held out: the proposer is scored on them
 (``ProposerModule.validation_step``), not trained. The labels are written to ``labels.pt`` in the
-stage directory, so a killed stage does not label again.
+stage directory, so a killed stage does not label again. They name each state by its slot in the
+replay buffer, which the stage keeps beside them, instead of copying its frame.
 """
 
 from __future__ import annotations
@@ -68,10 +69,11 @@ def label_states(
     device: torch.device | str = "cpu",
 ) -> dict[str, torch.Tensor]:
     """``states`` states drawn uniformly from ``buffer`` (every frame, its history padded as the
-    agent's is), each with its labels: ``bev`` ``(S, C, H, W)`` and ``ego`` ``(S, 7)`` of the
-    current frame, ``positive`` ``(S, H, 3)`` and, for ``pos_neg``, ``negatives``
+    agent's is), each with its labels: the ``frame`` ``(S,)``, the buffer slot of its current
+    observation, ``positive`` ``(S, H, 3)`` and, for ``pos_neg``, ``negatives``
     ``(S, K, H, 3)``. ``expert``: windows of the warm-up clips, their executed actions. The world
-    model ranks on ``device``; the labels are kept on the CPU."""
+    model ranks on ``device``; the labels are kept on the CPU (``with_frames`` adds the
+    observations)."""
     if supervision not in SUPERVISIONS:
         raise ValueError(f"unknown supervision {supervision!r}; choose one of {SUPERVISIONS}")
     if states < 1:
@@ -80,7 +82,7 @@ def label_states(
     world_model = world_model.to(device)
     rng = np.random.default_rng(seed)
     sampler = CandidateSampler()
-    parts: dict[str, list[torch.Tensor]] = {"bev": [], "ego": [], "positive": []}
+    parts: dict[str, list[torch.Tensor]] = {"frame": [], "positive": []}
     if supervision == "pos_neg":
         parts["negatives"] = []
     for start in tqdm(range(0, states, LABEL_CHUNK), desc="label", disable=not progress):
@@ -102,10 +104,20 @@ def label_states(
             positive = positive.cpu()
             if "negatives" in parts:
                 parts["negatives"].append(negative.cpu())
-        parts["bev"].append(window["bev"][:, h - 1].half())
-        parts["ego"].append(window["ego"][:, h - 1])
+        parts["frame"].append(window["slot"][:, h - 1])
         parts["positive"].append(positive)
     return {key: torch.cat(value) for key, value in parts.items()}
+
+
+def with_frames(
+    labels: Mapping[str, torch.Tensor], buffer: ReplayBuffer
+) -> dict[str, torch.Tensor]:
+    """``label_states``' labels with each state's current observation in place of its ``frame``:
+    ``bev`` ``(S, C, H, W)`` (float16, as the buffer stores it) and ``ego`` ``(S, 7)``."""
+    frame = labels["frame"].numpy()
+    rest = {key: value for key, value in labels.items() if key != "frame"}
+    bev, ego = torch.from_numpy(buffer.bev[frame]), torch.from_numpy(buffer.ego[frame])
+    return {"bev": bev, "ego": ego, **rest}
 
 
 class LabelledBatches(IterableDataset):
@@ -127,9 +139,9 @@ class LabelledBatches(IterableDataset):
 
 class ProposerDataModule(L.LightningDataModule):
     """Labels ``states`` buffer states with the frozen world model (or reads ``labels_path``
-    if an earlier run wrote it), then serves ``steps`` batches of ``batch_size`` of them; the last
-    ``val_share`` of the states (at least one, and one fewer than all) are the validation batch
-    instead."""
+    if an earlier run wrote it, with the same ``buffer``), then serves ``steps`` batches of
+    ``batch_size`` of them (``with_frames``); the last ``val_share`` of the states (at least one,
+    and one fewer than all) are the validation batch instead."""
 
     def __init__(
         self,
@@ -162,10 +174,10 @@ class ProposerDataModule(L.LightningDataModule):
             return
         path = self.labels_path
         if path is not None and path.exists():
-            self.labels = torch.load(path, weights_only=True)
+            self.labels = with_frames(torch.load(path, weights_only=True), self.buffer)
             return
         device = self.trainer.strategy.root_device if self.trainer is not None else "cpu"
-        self.labels = label_states(
+        labels = label_states(
             self.world_model,
             self.weights,
             self.buffer,
@@ -179,8 +191,9 @@ class ProposerDataModule(L.LightningDataModule):
         )
         if path is not None:
             partial = path.with_suffix(".partial")
-            torch.save(self.labels, partial)
+            torch.save(labels, partial)
             partial.replace(path)
+        self.labels = with_frames(labels, self.buffer)
 
     def _split(self, validation: bool) -> dict[str, torch.Tensor]:
         assert self.labels is not None, "setup() labels the states first"

@@ -61,6 +61,10 @@ class ReplayBuffer:
 
     _ARRAYS = ("bev", "seg", "ego", "events", "actions", "episode", "step", "warmup")
 
+    def last_steps(self) -> np.ndarray:
+        """``(episodes, 2)``: each episode's id and the step of its last frame added so far."""
+        return np.array(sorted(self._last_step.items()), dtype=np.int64).reshape(-1, 2)
+
     def save(self, path: Path) -> None:
         """Write the buffer to ``path`` (``.npz``), atomically: only the filled slots, deflated at
         ``SAVE_COMPRESSLEVEL``. The world-model stage writes it after every collection. A laptop
@@ -71,7 +75,7 @@ class ReplayBuffer:
         tmp = path.with_suffix(".tmp.npz")
         arrays = {
             "meta": np.array([self._next, self._size, self.capacity]),
-            "last": np.array(sorted(self._last_step.items()), dtype=np.int64).reshape(-1, 2),
+            "last": self.last_steps(),
             **{k: getattr(self, k)[: self._size] for k in self._ARRAYS},
         }
         with zipfile.ZipFile(
@@ -166,9 +170,10 @@ class ReplayBuffer:
         padded_history: int | None = None,
     ) -> dict[str, torch.Tensor]:
         """``batch`` windows of ``length`` frames, uniformly over the valid ones, with their
-        ``mask`` ``(batch, length)``. ``padded_history``: padded windows with this many history
-        frames, anchored on every frame that has a next one (every frame when the window is
-        history only); otherwise only windows of consecutive frames."""
+        ``mask`` ``(batch, length)`` and the ``slot`` of each frame ``(batch, length)``.
+        ``padded_history``: padded windows with this many history frames, anchored on every frame
+        that has a next one (every frame when the window is history only); otherwise only windows
+        of consecutive frames."""
         lead = 1 if padded_history is None else padded_history
         if not 1 <= lead <= length:
             raise ValueError(f"padded_history must be in [1, {length}], got {padded_history}")
@@ -185,4 +190,5 @@ class ReplayBuffer:
             "events": torch.from_numpy(self.events[window] * mask[..., None]),
             "actions": torch.from_numpy(self.actions[window[:, :-1]] * acting[..., None]),
             "mask": torch.from_numpy(mask),
+            "slot": torch.from_numpy(window),
         }
