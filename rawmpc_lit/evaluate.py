@@ -61,6 +61,7 @@ def trained_run(cfg: DictConfig) -> Path | None:
 def evaluate(cfg: DictConfig) -> pd.DataFrame:
     """Run the missing tasks of this evaluation; return its summary (one row)."""
     start = time.perf_counter()
+    train.check_seed(cfg)  # also for an agent without training
     key = runner.config_hash(cfg)  # before any training: an edit made meanwhile changes no key
     run_dir = trained_run(cfg)
     store = ResultStore(cfg.results)

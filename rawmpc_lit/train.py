@@ -97,6 +97,13 @@ def is_trained(cfg: DictConfig, run_dir: Path) -> bool:
     return all(stage_name(path) in done for path in cfg.agent.stages)
 
 
+def check_seed(cfg: DictConfig) -> None:
+    """Refuse a ``seed`` that is not an integer (``seed=abc`` on the command line), before any
+    work."""
+    if isinstance(cfg.seed, bool) or not isinstance(cfg.seed, int):
+        raise ValueError(f"seed must be an integer, got {cfg.seed!r}")
+
+
 def run(cfg: DictConfig) -> Path:
     """Run the agent's stages that are not in the cache yet; link their artifacts into
     ``cfg.run_dir`` (with ``config.yaml`` and ``summary.json``) and return it.
@@ -105,8 +112,7 @@ def run(cfg: DictConfig) -> Path:
     it is done when its ``done.json`` exists. Concurrent runs take turns at a stage (its lock), so
     it runs once. A killed stage resumes there (the world-model stage
     from its last checkpoint). Runs that share a stage's configuration share its artifacts."""
-    if isinstance(cfg.seed, bool) or not isinstance(cfg.seed, int):
-        raise ValueError(f"seed must be an integer, got {cfg.seed!r}")
+    check_seed(cfg)
     summary: dict[str, Any] = {"stages": {}, "dirs": {}}
     previous: Path | None = None
     for name, fn, stage_dir in stage_dirs(cfg):

@@ -295,6 +295,12 @@ def test_a_task_files_its_metrics_under_the_key_and_its_pdms_reference_under_the
     ]
 
 
+def test_an_agent_without_training_refuses_a_seed_that_is_not_an_integer(tmp_path) -> None:
+    with pytest.raises(ValueError, match="seed must be an integer, got 'abc'"):
+        evaluate(eval_cfg(tmp_path, "agent=idm", "seed=abc"))
+    assert not (tmp_path / "results.sqlite").exists()
+
+
 @pytest.mark.slow
 def test_evaluate_idm_writes_a_summary_with_every_metric(tmp_path) -> None:
     summary = evaluate(eval_cfg(tmp_path, "agent=idm", "eval.scenarios=[highway,merge]"))
