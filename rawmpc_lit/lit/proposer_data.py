@@ -174,10 +174,19 @@ class ProposerDataModule(L.LightningDataModule):
             return
         path = self.labels_path
         if path is not None and path.exists():
-            self.labels = with_frames(torch.load(path, weights_only=True), self.buffer)
-            return
+            labels = torch.load(path, weights_only=True)
+        else:
+            labels = self._label()
+            if path is not None:
+                partial = path.with_suffix(".partial")
+                torch.save(labels, partial)
+                partial.replace(path)
+        self.labels = with_frames(labels, self.buffer)
+
+    def _label(self) -> dict[str, torch.Tensor]:
+        """``label_states`` on the trainer's device (the CPU without a trainer)."""
         device = self.trainer.strategy.root_device if self.trainer is not None else "cpu"
-        labels = label_states(
+        return label_states(
             self.world_model,
             self.weights,
             self.buffer,
@@ -189,11 +198,6 @@ class ProposerDataModule(L.LightningDataModule):
             self.seed,
             device=device,
         )
-        if path is not None:
-            partial = path.with_suffix(".partial")
-            torch.save(labels, partial)
-            partial.replace(path)
-        self.labels = with_frames(labels, self.buffer)
 
     def _split(self, validation: bool) -> dict[str, torch.Tensor]:
         assert self.labels is not None, "setup() labels the states first"
