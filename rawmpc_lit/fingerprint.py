@@ -6,8 +6,8 @@ refers to, transitively: by import statements anywhere in it (also inside functi
 string constants naming a module or an object in one (``"rawmpc_lit.env.scenarios:Highway"``,
 ``"rawmpc_lit.agents.loading.build_rawmpc"``: gymnasium entry points, dotted paths). Its
 fingerprint hashes the syntax tree of each module of the closure without its string statements
-(docstrings). It does not see the installed libraries (highway-env and the others are pinned by
-``constraints.txt``) nor the config, which the keys hash on their own.
+(docstrings), and the versions of the ``LIBRARIES`` that compute with it. It does not see the
+config, which the keys hash on their own.
 """
 
 from __future__ import annotations
@@ -18,11 +18,22 @@ import importlib.util
 import re
 from collections.abc import Iterable, Iterator
 from functools import cache
+from importlib import metadata
 from pathlib import Path
 
 PACKAGE = "rawmpc_lit"
 SOURCE_ROOT = Path(__file__).resolve().parents[1]
 _DOTTED = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)+(:[A-Za-z_]\w*)?$")
+
+LIBRARIES = ("gymnasium", "highway-env", "lightning", "numpy", "torch")
+"""The installed distributions whose code trains, simulates and scores with ours (pinned by
+``constraints.txt``): another version may give other weights or routes, so it gives other keys."""
+
+
+def library_versions() -> dict[str, str]:
+    """Each of ``LIBRARIES``' installed version, without its build label (``2.13.0+cpu``:
+    ``2.13.0``), so that a CPU and a CUDA build of one torch share their keys."""
+    return {name: metadata.version(name).split("+")[0] for name in LIBRARIES}
 
 
 def module_path(name: str, root: Path = SOURCE_ROOT) -> Path | None:
@@ -114,7 +125,7 @@ def code_fingerprint(
     per process, at its first use: training and evaluation ask for it before they start, so an
     edit made while they run changes none of their keys. The syntax tree's form is the Python
     version's, so another interpreter version gives other fingerprints."""
-    digest = hashlib.sha1()
+    digest = hashlib.sha1(repr(sorted(library_versions().items())).encode())
     for name in closure(modules, root, package):
         tree = _without_docstrings(ast.parse(_source(name, root).read_bytes()))
         digest.update(f"{name}:{ast.dump(tree)}\n".encode())

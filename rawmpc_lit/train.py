@@ -46,6 +46,10 @@ def stage_name(path: str) -> str:
 UNHASHED_KEYS = ("train.workers",)
 """Settings that say how fast a stage runs, never what it makes."""
 
+MODULE = __spec__.name if __spec__ else __name__
+"""This module's import name, also under ``python -m rawmpc_lit.train`` (where ``__name__`` is
+``__main__``, which no fingerprint can follow): its code is in every stage's key either way."""
+
 
 def stage_dirs(cfg: DictConfig) -> list[tuple[str, Stage, Path]]:
     """Each stage of ``cfg.agent.stages`` with its cache directory
@@ -64,7 +68,7 @@ def stage_dirs(cfg: DictConfig) -> list[tuple[str, Stage, Path]]:
         chain = config_hash(
             {"stage": path, "config": values, "after": chain},
             drop=tuple(f"config.{key}" for key in UNHASHED_KEYS),
-            code=code_fingerprint((__name__, fn.__module__)),
+            code=code_fingerprint((MODULE, fn.__module__)),
         )
         out.append((stage_name(path), fn, Path(cfg.cache_dir) / stage_name(path) / chain))
     return out

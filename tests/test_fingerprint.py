@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+from rawmpc_lit import fingerprint as fingerprints_module
 from rawmpc_lit.fingerprint import SOURCE_ROOT, closure, code_fingerprint
 
 PACKAGE_FILES = {
@@ -74,6 +75,18 @@ def test_only_a_code_change_in_the_closure_changes_the_fingerprint(tmp_path) -> 
         "entry": "class Scenario:\n    speed = 25\n",  # one it names in a string
     }.items():
         assert fingerprint(write_package(tmp_path / name, **{name: text})) != base, name
+
+
+def test_another_version_of_a_library_changes_the_fingerprint(tmp_path, monkeypatch) -> None:
+    base = fingerprint(write_package(tmp_path / "base"))
+    assert fingerprint(write_package(tmp_path / "same")) == base  # a fresh root: not the cache
+    installed = fingerprints_module.library_versions()
+    assert set(installed) == {"gymnasium", "highway-env", "lightning", "numpy", "torch"}
+    assert "+" not in installed["torch"]  # the CPU and CUDA builds share their keys
+    for name in installed:
+        other = {**installed, name: installed[name] + ".1"}
+        monkeypatch.setattr(fingerprints_module, "library_versions", lambda other=other: other)
+        assert fingerprint(write_package(tmp_path / name)) != base, name
 
 
 def test_training_and_results_code_hold_what_they_compute_with_but_not_the_reports() -> None:

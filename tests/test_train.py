@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import runpy
 import subprocess
 import sys
 from pathlib import Path
@@ -22,7 +23,7 @@ from rawmpc_lit.eval import selection
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
 from rawmpc_lit.stages.world_model import data_module, world_model_module
-from rawmpc_lit.train import run, set_threads
+from rawmpc_lit.train import run, set_threads, stage_dirs
 
 
 def smoke_cfg(run_dir: Path, *overrides: str):
@@ -108,6 +109,9 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path) -> None:
     assert finished.returncode == 0, finished.stderr[-2000:]
     assert "resuming from" in finished.stderr + finished.stdout
     summary = json.loads((run_dir / "summary.json").read_text())
+    # The bare command's stages are those a sweep (which imports the module) trains.
+    in_process = stage_dirs(smoke_cfg(run_dir, *cmd[6:]))
+    assert summary["dirs"] == {name: str(d) for name, _, d in in_process}
     # The budget is spent exactly once: 10% warm-up, and four online shares, none repeated.
     assert summary["stages"]["world_model_stage"]["collected"] == {"warmup": 40, "online": 360}
     assert (run_dir / "proposer.ckpt").exists()
@@ -153,8 +157,6 @@ def test_the_world_model_reads_as_many_channels_as_the_env_draws(tmp_path) -> No
 
 
 def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
-    from rawmpc_lit.train import stage_dirs
-
     def dirs(*overrides: str) -> dict[str, Path]:
         return {name: d for name, _, d in stage_dirs(smoke_cfg(tmp_path / "run", *overrides))}
 
@@ -178,6 +180,15 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     assert plain_raster["world_model_stage"] != base["world_model_stage"]
     mixed = dirs("train.extra_scenarios=[construction_zone]")
     assert mixed["world_model_stage"] != base["world_model_stage"]
+
+
+@pytest.mark.filterwarnings("ignore:'rawmpc_lit.train' found in sys.modules:RuntimeWarning")
+def test_stage_keys_do_not_depend_on_the_name_the_training_module_runs_under(tmp_path) -> None:
+    """``python -m rawmpc_lit.train`` runs the module as ``__main__``; a sweep imports it."""
+    as_script = runpy.run_module("rawmpc_lit.train", run_name="rawmpc_lit_train_as_a_script")
+    cfg = smoke_cfg(tmp_path / "run")
+    assert as_script["__name__"] != "rawmpc_lit.train"
+    assert as_script["stage_dirs"](cfg) == stage_dirs(cfg)
 
 
 def test_a_change_of_a_stages_code_retrains_it_and_the_stages_after_it(
