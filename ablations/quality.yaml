@@ -6,7 +6,8 @@ notes: >-
   highway and construction-zone scenarios, 20 held-out routes each (seeds 10000+). CollisionPerKm
   is the number of those routes per km of route driven: routes end at a collision, after 2 s off
   the road or 15 s stuck, so an agent whose routes end early has fewer chances to collide, and
-  Collision alone rewards that. random_candidates
+  Collision alone rewards that; OffRoad and Stuck are the shares of routes that ended off the road
+  and stuck. random_candidates
   runs the same world model, cost and argmin over N random smooth manoeuvres (the interaction
   sampler's) instead of the cVAE's proposals; proposer_alone executes the first proposal without the
   world model's selection (Table 4's last row); rawmpc_mixed (ours) selects among the 10 proposals

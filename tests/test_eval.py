@@ -76,6 +76,10 @@ def test_rule_violations_off_route_distance_and_timeouts() -> None:
     assert clean["ended_off_road"] == 0.0
     left = route_metrics(trajectory(events, 60.0, "off_road"), 50.0, 20)
     assert left["ended_off_road"] == 1.0 and left["infractions/timeout"] == 0.0
+    assert left["ended_stuck"] == clean["ended_stuck"] == m["ended_stuck"] == 0.0
+    stuck = route_metrics(trajectory(events, 60.0, "stuck"), 50.0, 20)
+    assert stuck["ended_stuck"] == 1.0 and stuck["infractions/timeout"] == 1.0
+    assert stuck["ended_off_road"] == 0.0
 
 
 def test_idm_route_is_recorded_frame_by_frame() -> None:
@@ -186,15 +190,18 @@ def test_table_command_filters_scenarios_and_shows_the_collision_share(tmp_path,
         table.main([*args, "--scenarios", "nowhere"])
 
 
-def test_off_road_column_is_the_share_of_routes_that_ended_off_the_road(tmp_path) -> None:
+@pytest.mark.parametrize(
+    ("column", "metric"), [("OffRoad", "ended_off_road"), ("Stuck", "ended_stuck")]
+)
+def test_how_routes_ended_columns_are_shares_of_routes(tmp_path, column, metric) -> None:
     store = ResultStore(tmp_path / "r.sqlite")
     for seed, ended in enumerate((1.0, 0.0, 0.0, 0.0)):
         key = RouteKey("run", "rawmpc", "aaaaaaaaaa11", "highway", seed)
-        store.add(key, {"driving_score": 50.0, "ended_off_road": ended})
+        store.add(key, {"driving_score": 50.0, metric: ended})
     summary = table.summarize(store.frame()).iloc[0]
-    assert summary["OffRoad/mean"] == pytest.approx(25.0)
+    assert summary[f"{column}/mean"] == pytest.approx(25.0)
     low, high = wilson(1, 4)
-    interval = (summary["OffRoad/low"], summary["OffRoad/high"])
+    interval = (summary[f"{column}/low"], summary[f"{column}/high"])
     assert interval == pytest.approx((100 * low, 100 * high))
 
 

@@ -19,7 +19,7 @@ ablation:
     rawmpc_mixed: [planner.random_candidates=10, eval.events.episodes=0]
   labels: {rawmpc: "RaWMPC (proposals + selection)", random_candidates: "Random candidates + selection", proposer_alone: "Proposer alone", rawmpc_mixed: "RaWMPC, + 10 random candidates (ours)"}
   default: rawmpc
-  metrics: [Collision, CollisionPerKm, OffRoad, RC, DS, any_collision/recall, any_collision/precision, any_collision/mean_p_pos, any_collision/mean_p_neg, any_collision/auroc, any_collision/auroc_k1, any_collision/auroc_k3, any_collision/recall_k1, any_collision/precision_k1, any_collision/recall_k5, any_collision/precision_k5]
+  metrics: [Collision, CollisionPerKm, OffRoad, Stuck, RC, DS, any_collision/recall, any_collision/precision, any_collision/mean_p_pos, any_collision/mean_p_neg, any_collision/auroc, any_collision/auroc_k1, any_collision/auroc_k3, any_collision/recall_k1, any_collision/precision_k1, any_collision/recall_k5, any_collision/precision_k5]
   row: rawmpc
 eval:                   # plain values, not row overrides: the command line may shrink them
   scenarios: [highway, construction_zone]

@@ -8,9 +8,10 @@ How the suite's events become Bench2Drive infractions (coefficients in ``metrics
   red-light coefficient 0.7 (the leaderboard's traffic-rule class);
 - ``off_road``: the off-route share, the percentage of the distance driven while off the road;
 - the time limit or the stuck rule ending an unfinished route: one scenario timeout, 0.7.
-There are no pedestrians or stop signs in the suite. Beside them, ``ended_off_road`` says whether
-the route ended because the ego stayed off the road too long (no Bench2Drive metric: a route cut
-short that way has less time to collide in, which a collision rate alone does not show).
+There are no pedestrians or stop signs in the suite. Beside them, ``ended_off_road`` and
+``ended_stuck`` say whether the route ended because the ego stayed off the road, or below the
+stuck speed, too long (no Bench2Drive metrics: a route cut short that way has less time to collide
+in, which a collision rate alone does not show).
 """
 
 from __future__ import annotations
@@ -142,6 +143,7 @@ def route_metrics(
         out[f"infractions/{name}"] = count
     out["collision"] = float(counts["collision_vehicle"] + counts["collision_static"] > 0)
     out["ended_off_road"] = float(trajectory.termination == "off_road")
+    out["ended_stuck"] = float(trajectory.termination == "stuck")
     out["progress_m"] = max(float(trajectory.progress[-1]), 0.0)
     out["steps"] = len(trajectory.actions)
     return {name: float(value) for name, value in out.items()}

@@ -31,6 +31,7 @@ COLUMNS: dict[str, tuple[str, float, tuple[float, float]]] = {
     "RC": ("route_completion", 1.0, PERCENT),
     "Collision": ("collision", 100.0, PERCENT),
     "OffRoad": ("ended_off_road", 100.0, PERCENT),
+    "Stuck": ("ended_stuck", 100.0, PERCENT),
     "PDMS": ("pdms", 100.0, PERCENT),
     "NC": ("nc", 100.0, PERCENT),
     "DAC": ("dac", 100.0, PERCENT),
@@ -41,7 +42,7 @@ COLUMNS: dict[str, tuple[str, float, tuple[float, float]]] = {
 """Table columns that are a mean over items (routes, PDMS states): the store's metric, the
 scale it is shown at (PDMS and its sub-scores in percent, as the paper prints them) and the
 bounds its interval is clipped to. ``Collision`` is the share of routes with any collision,
-``OffRoad`` the share that ended off the road."""
+``OffRoad`` and ``Stuck`` the shares that ended off the road and stuck (stopped too long)."""
 
 RATES: dict[str, tuple[str, str, float]] = {
     "CollisionPerKm": ("collision", "progress_m", 1000.0),
@@ -51,10 +52,10 @@ exposure metric and the scale. ``CollisionPerKm`` counts the routes with a colli
 route driven (the routes' progress summed): where ``Collision`` falls when routes end early, off
 the road or stuck, this does not. Garwood's exact Poisson interval."""
 
-SHARES = ("SR", "Collision", "OffRoad")
+SHARES = ("SR", "Collision", "OffRoad", "Stuck")
 """Columns that are a share of routes (0/1 per route)."""
 
-LOWER_IS_BETTER = frozenset({"Collision", "OffRoad", "CollisionPerKm"})
+LOWER_IS_BETTER = frozenset({"Collision", "OffRoad", "Stuck", "CollisionPerKm"})
 """Columns where a smaller value is the better one (every other column: larger)."""
 
 CONFIG_DIGITS = 8
