@@ -137,6 +137,31 @@ def difference(
     return mean, math.nan, math.nan
 
 
+def route_share(a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], column: str) -> float:
+    """How much of the seeds' spread in ``a - b`` (a ``COLUMNS`` column) the routes' sampling
+    explains: the mean over common seeds of the variance of that seed's mean difference,
+    ``var(d) / n`` over its ``n`` routes paired by (scenario, route seed), over the variance of the
+    seeds' differences that ``difference`` takes its interval from. Near 1 (or above it: the
+    training's own share is then too small to measure) more routes per seed narrow the
+    interval; near 0 the trainings differ, and only more seeds do. nan with fewer than two
+    common seeds, a non-route column, or no spread."""
+    seeds = sorted(set(a) & set(b))
+    if column not in COLUMNS or len(seeds) < 2:
+        return math.nan
+    metric, scale, _ = COLUMNS[column]
+    sampling = []
+    for seed in seeds:
+        x, y = (by_item(run[seed]).get(metric) for run in (a, b))
+        if x is None or y is None:
+            return math.nan
+        paired = ((x - y) * scale).dropna()
+        if len(paired) < 2:
+            return math.nan
+        sampling.append(paired.var(ddof=1) / len(paired))
+    spread = np.var([seed_value(a[s], column) - seed_value(b[s], column) for s in seeds], ddof=1)
+    return float(np.mean(sampling) / spread) if spread > 0 else math.nan
+
+
 def verdict(intervals: list[tuple[float, float, float]], lower_is_better: bool = False) -> str:
     """From the intervals of ``better - other``: reproduced when every one lies on the better
     side of 0 (above; below for a ``LOWER`` metric), contradicted when any lies on the
@@ -200,11 +225,13 @@ def claim_verdicts(ablation: DictConfig, runs: dict[str, dict[int, pd.DataFrame]
     for claim in spec_for(ablation.name).get("claims", []):
         better, metric = claim["better"], claim["metric"]
         if better not in runs or any(o not in runs for o in claim["than"]):
-            out.append({**claim, "verdict": "not run", "differences": []})
+            out.append({**claim, "verdict": "not run", "differences": [], "route_shares": []})
             continue
         diffs = [difference(runs[better], runs[other], metric) for other in claim["than"]]
+        shares = [route_share(runs[better], runs[other], metric) for other in claim["than"]]
         lower = metric in LOWER
-        out.append({**claim, "verdict": verdict(diffs, lower), "differences": diffs})
+        verdicts = {"verdict": verdict(diffs, lower), "differences": diffs, "route_shares": shares}
+        out.append({**claim, **verdicts})
     return out
 
 
@@ -302,6 +329,13 @@ def source(ablation: DictConfig) -> str:
     return "not a paper table" if table is None else f"paper Table {table}"
 
 
+def spread_note(share: float) -> str:
+    """A claim's ``route_share``, as the report prints it beside the difference."""
+    if not np.isfinite(share):
+        return ""
+    return f", routes {min(share, 1.0):.0%} of the seeds' spread"
+
+
 def markdown(table: pd.DataFrame, claims: list[dict], ablation: DictConfig) -> str:
     spec = spec_for(ablation.name)
     seeds = sorted(set(table["seeds"])) if len(table) else []
@@ -317,11 +351,17 @@ def markdown(table: pd.DataFrame, claims: list[dict], ablation: DictConfig) -> s
         "",
         "## Claims",
         "",
+        'Each difference is paired by seed, with its 95% interval; "routes" is the share of the'
+        " seeds' spread in it that sampling the routes explains: near 100% more routes per seed"
+        " narrow the interval, well below it only more seeds do.",
+        "",
     ]
     for claim in claims:
         diffs = "; ".join(
-            f"vs {o}: {m:+.2f} [{lo:.2f}, {hi:.2f}]"
-            for o, (m, lo, hi) in zip(claim["than"], claim["differences"], strict=False)
+            f"vs {o}: {m:+.2f} [{lo:.2f}, {hi:.2f}]{spread_note(share)}"
+            for o, (m, lo, hi), share in zip(
+                claim["than"], claim["differences"], claim["route_shares"], strict=False
+            )
         )
         lines.append(f"- **{claim['verdict']}** — {claim['claim']} ({claim['metric']}; {diffs})")
     if spec.get("notes"):

@@ -163,6 +163,34 @@ def test_cells_average_over_seeds_and_pair_differences_by_seed() -> None:
     assert single.n == 3 and single.low < 90 < single.high  # one seed: over its routes
 
 
+def test_route_share_is_the_routes_sampling_variance_over_the_seeds_spread() -> None:
+    # Seed 0: paired differences [1, 0, 1, 0] (mean 0.5, var 1/3, over 4 routes 1/12); seed 1:
+    # none (0). The seeds' differences 0.5 and 0 vary by 0.125, the routes explain 1/24 of it.
+    runs = fake_metric_runs(
+        {"a": [[1, 0, 1, 0], [1, 1, 0, 0]], "b": [[0, 0, 0, 0], [1, 1, 0, 0]]}, "collision"
+    )
+    assert report.route_share(runs["a"], runs["b"], "Collision") == pytest.approx(1 / 3)
+    assert np.isnan(report.route_share(runs["a"], runs["b"], "CollisionPerKm"))  # not per route
+    assert np.isnan(report.route_share({0: runs["a"][0]}, {0: runs["b"][0]}, "Collision"))
+
+
+@pytest.mark.parametrize("seed_effect", [0.0, 0.3], ids=["routes_only", "seeds_differ"])
+def test_route_share_tells_route_noise_from_training_noise(seed_effect: float) -> None:
+    # 200 seeds x 100 routes of 0/1 outcomes, collision probability p_s on seed s against 0.25:
+    # the routes' sampling variance of a seed's difference is p_s (1 - p_s) / 100 + 0.25 * 0.75
+    # / 100, the trainings add var(p_s). Without a seed effect the routes explain all of it.
+    rng = np.random.default_rng(0)
+    p = np.clip(0.25 + rng.normal(0.0, seed_effect, 200), 0.0, 1.0)
+    a = [(rng.random(100) < q).astype(float).tolist() for q in p]
+    b = [(rng.random(100) < 0.25).astype(float).tolist() for _ in p]
+    runs = fake_metric_runs({"a": a, "b": b}, "collision")
+    sampling = np.mean(p * (1 - p) / 100 + 0.25 * 0.75 / 100)
+    expected = sampling / (sampling + np.var(p))
+    assert (expected == 1.0) if seed_effect == 0 else (expected < 0.1)
+    share = report.route_share(runs["a"], runs["b"], "Collision")
+    assert share == pytest.approx(expected, rel=0.25)
+
+
 def test_seeds_that_reproduce_one_run_count_as_one_seed() -> None:
     same = report.cell(fake_runs({"idm": [[80, 90, 100]] * 3})["idm"], "DS")
     one = report.cell(fake_runs({"idm": [[80, 90, 100]]})["idm"], "DS")
