@@ -23,6 +23,7 @@ from tqdm.auto import tqdm
 from rawmpc_lit import env_configs, train, wandb_log
 from rawmpc_lit.eval import runner, table
 from rawmpc_lit.eval.store import ResultStore
+from rawmpc_lit.interrupt import stop_on_sigterm
 from rawmpc_lit.paths import CONFIG_DIR
 
 log = logging.getLogger(__name__)
@@ -93,4 +94,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    stop_on_sigterm()
     main()

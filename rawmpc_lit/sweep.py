@@ -14,7 +14,6 @@ When every job is done, ``ReportCallback`` writes the report (``rawmpc_lit.repor
 from __future__ import annotations
 
 import logging
-import signal
 from collections.abc import Sequence
 from typing import Any
 
@@ -26,6 +25,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
 from rawmpc_lit.evaluate import evaluate
+from rawmpc_lit.interrupt import stop_on_sigterm
 from rawmpc_lit.paths import CONFIG_DIR
 from rawmpc_lit.train import set_threads
 
@@ -75,16 +75,6 @@ def main(cfg: DictConfig) -> float | None:
 
         return search.run(cfg)
     return job(cfg, list(HydraConfig.get().overrides.task))
-
-
-def stop_on_sigterm() -> None:
-    """Make SIGTERM (``kill <pid>``, a scheduler's pre-emption) stop the sweep as Ctrl-C does.
-
-    SIGTERM reaches this process alone, and its default action ends it at once: the launcher's
-    worker processes then go on running their jobs, and filing results, for as long as a job
-    takes. As a ``KeyboardInterrupt`` it unwinds instead, and the joblib launcher stops its
-    workers; a rerun resumes from the stage cache and the results store, as after any stop."""
-    signal.signal(signal.SIGTERM, signal.default_int_handler)
 
 
 if __name__ == "__main__":

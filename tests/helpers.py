@@ -1,12 +1,14 @@
-"""Shared helpers of the tests (real episodes, presets, killing a run midway)."""
+"""Shared helpers of the tests (real episodes, presets, killing or terminating a run midway)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -69,5 +71,63 @@ def kill_when(process: subprocess.Popen, ready: Callable[[], bool], timeout: flo
         pytest.fail(f"not ready to be killed within {timeout} s")
     finally:
         if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+
+
+PROC = Path("/proc/self/stat")
+"""Where the process helpers below read from (Linux)."""
+
+
+def _stat(pid: int | str) -> list[str]:
+    """The fields of /proc/<pid>/stat after the command name: state, parent, ..."""
+    return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+
+
+def alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, ended but not reaped, does not)."""
+    try:
+        return _stat(pid)[0] != "Z"
+    except OSError:
+        return False
+
+
+def children(pid: int) -> set[int]:
+    """The live processes whose parent is ``pid``."""
+    found = set()
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            state, parent = _stat(entry.name)[:2]
+        except OSError:  # ended meanwhile
+            continue
+        if int(parent) == pid and state != "Z":
+            found.add(int(entry.name))
+    return found
+
+
+def survivors_of_sigterm(
+    process: subprocess.Popen, workers: Callable[[], set[int]], least: int, timeout: float = 120
+) -> tuple[int, list[int]]:
+    """Once ``workers()`` names ``least`` processes, SIGTERM ``process`` alone (as ``kill <pid>``
+    does); return its exit status and those of the workers still alive 20 s after it ended.
+    ``process`` was started with ``start_new_session``: what is left of its group is SIGKILLed
+    once they are counted."""
+    try:
+        deadline = time.time() + timeout
+        while len(found := workers()) < least:
+            if process.poll() is not None or time.time() > deadline:
+                pytest.fail(f"{least} workers did not start (rc {process.returncode})")
+            time.sleep(0.5)
+        time.sleep(5)  # into their work
+        os.kill(process.pid, signal.SIGTERM)
+        process.wait(timeout=60)
+        deadline = time.time() + 20
+        while any(alive(pid) for pid in found) and time.time() < deadline:
+            time.sleep(0.5)
+        return process.returncode, [pid for pid in found if alive(pid)]
+    finally:
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(process.pid, signal.SIGKILL)
         process.wait()

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import crash_env, kill_when
+from helpers import PROC, children, crash_env, kill_when, survivors_of_sigterm
 from hydra import compose, initialize_config_dir
 
 from rawmpc_lit.agents.privileged import IDMAgent
@@ -317,6 +317,49 @@ def test_evaluate_idm_writes_a_summary_with_every_metric(tmp_path) -> None:
     assert row["PDMS/n"] >= 1
     assert (tmp_path / "out" / "summary.md").read_text().startswith("| agent")
     assert len(list((tmp_path / "out" / "trajectories").glob("*.npz"))) == 2
+
+
+@pytest.mark.slow
+def test_an_evaluation_stopped_early_drops_its_queued_routes(tmp_path) -> None:
+    only_routes = ("eval.scenarios=[highway]", "eval.routes=12", "eval.pdms.routes=0")
+    cfg = eval_cfg(tmp_path, "agent=idm", *only_routes)
+    todo = runner.tasks(cfg, ResultStore(cfg.results), False, "key")
+    assert len(todo) == 12
+    results = runner.execute(cfg, None, todo, workers=2)
+    next(results)
+    results.close()  # as Ctrl-C does in the loop over them: the routes running end, no others
+    driven = list((tmp_path / "out" / "trajectories").glob("*.npz"))
+    assert 1 <= len(driven) <= 5, len(driven)  # the first, and the few the two workers held
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not PROC.exists(), reason="reads processes from /proc")
+def test_a_terminated_evaluation_stops_its_workers(tmp_path) -> None:
+    args = ["agent=idm", "scale=smoke", "eval.scenarios=[highway]", "eval.routes=40"]
+    command = [
+        sys.executable,
+        "-m",
+        "rawmpc_lit.evaluate",
+        *args,
+        "eval.pdms.routes=0",
+        "eval.workers=2",
+        f"results={tmp_path / 'r.sqlite'}",
+        f"eval.out_dir={tmp_path / 'out'}",
+    ]
+    env = {**os.environ, "PYTHONPATH": str(PROJECT_ROOT)}
+    process = subprocess.Popen(command, cwd=tmp_path, env=env, start_new_session=True)
+
+    def route_workers() -> set[int]:
+        return {
+            pid
+            for pid in children(process.pid)
+            if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()
+        }
+
+    returncode, survivors = survivors_of_sigterm(process, route_workers, least=2)
+    assert returncode != 0  # interrupted, not finished
+    assert not survivors, "route workers outlived the evaluation"
+    assert len(ResultStore(tmp_path / "r.sqlite").frame(metric="driving_score")) < 40
 
 
 @pytest.mark.slow

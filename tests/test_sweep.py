@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
 import shutil
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -17,7 +14,7 @@ import optuna
 import pandas as pd
 import pytest
 import yaml
-from helpers import kill_when
+from helpers import PROC, children, kill_when, survivors_of_sigterm
 from hydra import compose, initialize_config_dir
 from scipy import stats
 
@@ -385,49 +382,13 @@ def test_a_killed_sweep_reruns_only_what_is_missing(tmp_path) -> None:
     assert after.groupby("run_id").size().nunique() == 1  # every run complete
 
 
-def children(pid: int) -> set[int]:
-    """The processes whose parent is ``pid`` (from /proc)."""
-    found = set()
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:  # ended meanwhile
-            continue
-        if int(fields[1]) == pid and fields[0] != "Z":
-            found.add(int(stat.parent.name))
-    return found
-
-
-def alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
-
-
 @pytest.mark.slow
-@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads processes from /proc")
+@pytest.mark.skipif(not PROC.exists(), reason="reads processes from /proc")
 def test_a_terminated_sweep_stops_its_workers(tmp_path) -> None:
     process = run_sweep(tmp_path, "ablation=horizon", "ablation.row=h1,h5", "seed=0", wait=False)
-    try:
-        deadline = time.time() + 120
-        while len(workers := children(process.pid)) < 2 and time.time() < deadline:
-            assert process.poll() is None, process.stderr.read()[-3000:]
-            time.sleep(0.5)
-        assert len(workers) >= 2, "the joblib launcher started no workers"
-        time.sleep(5)  # into the jobs' training
-        os.kill(process.pid, signal.SIGTERM)  # the sweep's process alone, as `kill <pid>` does
-        process.wait(timeout=60)
-        assert process.returncode != 0  # interrupted, not finished
-        deadline = time.time() + 20
-        while any(alive(pid) for pid in workers) and time.time() < deadline:
-            time.sleep(0.5)
-        assert not [pid for pid in workers if alive(pid)], "workers outlived the sweep"
-    finally:
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(process.pid, signal.SIGKILL)
-        process.wait()
+    returncode, survivors = survivors_of_sigterm(process, lambda: children(process.pid), least=2)
+    assert returncode != 0  # interrupted, not finished
+    assert not survivors, "joblib workers outlived the sweep"
 
 
 def test_latex_table_compiles_with_a_tex_engine(tmp_path) -> None:

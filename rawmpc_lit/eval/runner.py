@@ -210,9 +210,12 @@ def execute(
         return
     context = multiprocessing.get_context("spawn")
     initargs = (*args, 1)  # one torch thread per worker process
-    with ProcessPoolExecutor(workers, context, initializer=init_worker, initargs=initargs) as pool:
+    pool = ProcessPoolExecutor(workers, context, initializer=init_worker, initargs=initargs)
+    try:
         for future in as_completed([pool.submit(run_task, task) for task in todo]):
             yield future.result()
+    finally:  # also when stopped early (Ctrl-C, a failed task): the queued tasks are dropped
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def file_result(
