@@ -143,7 +143,8 @@ def route_share(a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], column: 
     ``var(d) / n`` over its ``n`` routes paired by (scenario, route seed), over the variance of the
     seeds' differences that ``difference`` takes its interval from. Near 1 (or above it: the
     training's own share is then too small to measure) more routes per seed narrow the
-    interval; near 0 the trainings differ, and only more seeds do. nan with fewer than two
+    interval; near 0 the trainings differ, and only more seeds do. Both variances are estimated
+    from the seeds at hand, so with a few seeds the share is rough. nan with fewer than two
     common seeds, a non-route column, or no spread."""
     seeds = sorted(set(a) & set(b))
     if column not in COLUMNS or len(seeds) < 2:
