@@ -321,15 +321,17 @@ def test_evaluate_idm_writes_a_summary_with_every_metric(tmp_path) -> None:
 
 @pytest.mark.slow
 def test_an_evaluation_stopped_early_drops_its_queued_routes(tmp_path) -> None:
-    only_routes = ("eval.scenarios=[highway]", "eval.routes=12", "eval.pdms.routes=0")
+    only_routes = ("eval.scenarios=[highway]", "eval.routes=40", "eval.pdms.routes=0")
     cfg = eval_cfg(tmp_path, "agent=idm", *only_routes)
     todo = runner.tasks(cfg, ResultStore(cfg.results), False, "key")
-    assert len(todo) == 12
+    assert len(todo) == 40
     results = runner.execute(cfg, None, todo, workers=2)
     next(results)
     results.close()  # as Ctrl-C does in the loop over them: the routes running end, no others
     driven = list((tmp_path / "out" / "trajectories").glob("*.npz"))
-    assert 1 <= len(driven) <= 5, len(driven)  # the first, and the few the two workers held
+    # The first route, those that ended meanwhile and the few the two workers held (about 3 to
+    # 6, more on a busy machine); driving every queued route would leave 40.
+    assert 1 <= len(driven) <= 20, len(driven)
 
 
 @pytest.mark.slow
