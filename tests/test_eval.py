@@ -319,6 +319,13 @@ def test_evaluate_idm_writes_a_summary_with_every_metric(tmp_path) -> None:
     assert len(list((tmp_path / "out" / "trajectories").glob("*.npz"))) == 2
 
 
+def evaluate_command(*overrides: str) -> tuple[list[str], dict[str, str]]:
+    """``python -m rawmpc_lit.evaluate <overrides>`` and an environment that imports this
+    checkout, for a test that runs the evaluation as its own process."""
+    command = [sys.executable, "-m", "rawmpc_lit.evaluate", *overrides]
+    return command, {**os.environ, "PYTHONPATH": str(PROJECT_ROOT)}
+
+
 @pytest.mark.slow
 def test_an_evaluation_stopped_early_drops_its_queued_routes(tmp_path) -> None:
     only_routes = ("eval.scenarios=[highway]", "eval.routes=40", "eval.pdms.routes=0")
@@ -338,17 +345,13 @@ def test_an_evaluation_stopped_early_drops_its_queued_routes(tmp_path) -> None:
 @pytest.mark.skipif(not PROC.exists(), reason="reads processes from /proc")
 def test_a_terminated_evaluation_stops_its_workers(tmp_path) -> None:
     args = ["agent=idm", "scale=smoke", "eval.scenarios=[highway]", "eval.routes=40"]
-    command = [
-        sys.executable,
-        "-m",
-        "rawmpc_lit.evaluate",
+    command, env = evaluate_command(
         *args,
         "eval.pdms.routes=0",
         "eval.workers=2",
         f"results={tmp_path / 'r.sqlite'}",
         f"eval.out_dir={tmp_path / 'out'}",
-    ]
-    env = {**os.environ, "PYTHONPATH": str(PROJECT_ROOT)}
+    )
     process = subprocess.Popen(command, cwd=tmp_path, env=env, start_new_session=True)
 
     def route_workers() -> set[int]:
@@ -372,8 +375,7 @@ def test_killed_evaluation_resumes_without_losing_or_duplicating_a_route(tmp_pat
         f"eval.out_dir={tmp_path / 'out'}",
         "eval.workers=1",
     ]
-    command = [sys.executable, "-m", "rawmpc_lit.evaluate", *args, *common]
-    env = {**os.environ, "PYTHONPATH": str(PROJECT_ROOT)}
+    command, env = evaluate_command(*args, *common)
     process = subprocess.Popen(command, cwd=tmp_path, env=env, start_new_session=True)
     kill_when(  # once a first route is filed
         process,
