@@ -18,6 +18,8 @@ candidates (``random``, the interaction sampler's); ``both`` is the two together
 candidates whose first is the first proposal. Per source, over the probed states:
 
 - ``collision_rate``: the share of its candidates that collide;
+- ``any_safe``: the share of states with a candidate that does not collide (1 − the share whose
+  every candidate collides);
 - ``first_collides``: the share of states whose first candidate collides (for ``proposals``,
   what "the proposer alone" executes);
 - ``argmin_collides``: the share of states whose world-model least-cost candidate collides (what
@@ -136,6 +138,7 @@ def source_scores(probe: Probe) -> dict[str, float]:
         motion[f"{axis}_spread_sim"] = float(sim.std(axis=1).mean())
     return {
         "collision_rate": float(collides.mean()),
+        "any_safe": float((~collides).any(axis=1).mean()),
         "first_collides": float(collides[:, 0].mean()),
         "argmin_collides": float(collides[states, argmin].mean()),
         "oracle_argmin_collides": float(collides[states, oracle].mean()),
@@ -258,6 +261,24 @@ def over_runs(
     }
 
 
+def json_ready(metrics: dict | None) -> dict | None:
+    """Nested dicts of metrics with NaN as ``None`` (JSON has no NaN)."""
+    if metrics is None:
+        return None
+    return {
+        k: json_ready(v) if isinstance(v, dict) else (None if np.isnan(v) else v)
+        for k, v in metrics.items()
+    }
+
+
+def emit_json(data: dict, out: Path | None) -> None:
+    """Print ``data`` as JSON, and write it to ``out`` too if given."""
+    text = json.dumps(data, indent=2)
+    print(text)
+    if out:
+        out.write_text(text + "\n")
+
+
 def event_weights(items: Iterable[str]) -> dict[str, float]:
     """``NAME=VALUE`` items -> ``{event: weight}``; an unknown event or a value that is not a
     number is a ``ValueError``."""
@@ -319,14 +340,9 @@ def main(argv: list[str] | None = None) -> int:
             args.every,
             args.max_steps,
         )
-    runs = {
-        run: {s: {m: None if np.isnan(v) else v for m, v in d.items()} for s, d in scores.items()}
-        for run, scores in per_run.items()
-    }
-    text = json.dumps({"runs": runs, "over_runs": over_runs(list(per_run.values()))}, indent=2)
-    print(text)
-    if args.out:
-        args.out.write_text(text + "\n")
+    emit_json(
+        {"runs": json_ready(per_run), "over_runs": over_runs(list(per_run.values()))}, args.out
+    )
     return 0
 
 

@@ -1,0 +1,178 @@
+"""``python -m rawmpc_lit.eval.crashes --eval DIR [DIR ...]``: could the agent have escaped the
+collisions it had in the benchmark?
+
+The benchmark's own collisions, probed. ``DIR`` is an evaluated run's ``eval`` directory: the
+``config.yaml`` the benchmark ran with and its saved ``trajectories/``. Each route there that
+ended in a collision is driven again exactly as the benchmark drove it: the same agent seeded by
+the task (``runner.build_agent``) in the same scenario env (``runner.scenario_env``), every
+action checked against the saved trajectory's, so that a replay that departs from it is an
+error, not a silent other route. The state ``s`` policy steps before the colliding one (``s = 1``:
+the last decision before the collision; ``--before``) is probed as ``selection`` probes a state:
+the agent's own ``N`` candidates (``proposals``: for RaWMPC the proposer's, for the
+random-candidate agent its random ones) and ``N`` random smooth candidates (``random``), each
+scored by the world model (Eq. 6) and rolled out in a copy of the simulator. Per offset and
+source, ``selection``'s metrics; ``any_safe`` (the share of the states with a candidate that does
+not collide within ``H``) says whether the collision could still be escaped with such candidates
+from there, ``argmin_collides`` whether the world model's cost would pick one that does (for
+``proposals`` of RaWMPC, what the agent itself chose).
+
+Over several runs (training seeds) the metrics are given per run, pooled over all their states,
+and as the mean and 95 % t-interval over the runs that had a collision.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from rawmpc_lit.agents.rawmpc import PlanningAgent, Proposals, random_proposals
+from rawmpc_lit.eval import runner
+from rawmpc_lit.eval.selection import (
+    SOURCES,
+    Probe,
+    emit_json,
+    joined,
+    json_ready,
+    over_runs,
+    probe_state,
+    source_scores,
+    stacked,
+)
+
+COLLISION = "collision"
+"""A route's ``termination`` when it ended at a collision."""
+
+
+def collided_routes(eval_dir: Path, scenarios: Iterable[str] | None = None) -> list[tuple]:
+    """``(scenario, route seed, actions)`` of each saved route of ``eval_dir`` that ended in a
+    collision (of ``scenarios`` only, if given), in file order."""
+    files = sorted((eval_dir / "trajectories").glob("*.npz"))
+    if not files:
+        raise FileNotFoundError(f"{eval_dir / 'trajectories'} holds no saved route")
+    wanted = None if scenarios is None else set(scenarios)
+    found = []
+    for path in files:
+        scenario, _, seed = path.stem.rpartition("_")
+        if wanted is not None and scenario not in wanted:
+            continue
+        with np.load(path) as saved:
+            if str(saved["termination"]) == COLLISION:
+                found.append((scenario, int(seed), saved["actions"]))
+    return found
+
+
+def probe_before_collision(
+    agent: PlanningAgent,
+    env,
+    route_seed: int,
+    actions: np.ndarray,
+    offsets: Sequence[int],
+    random_source: Proposals,
+    weights: Mapping[str, float],
+) -> dict[int, dict[str, Probe]]:
+    """Drive ``agent`` on the route of ``route_seed`` along its saved ``actions`` ``(T, 3)``,
+    which ended in a collision, and probe the state ``s`` steps before the colliding step for each
+    ``s`` of ``offsets`` (``1 <= s <= T``; larger ones are skipped): ``{s: {source: probe}}``.
+    A replay whose actions or ending differ from the saved ones is a ``ValueError``."""
+    if agent.replan_every != 1:
+        raise ValueError("the probed agent must plan at every step (replan_every=1)")
+    if min(offsets, default=1) < 1:
+        raise ValueError(f"offsets are policy steps before the collision, >= 1: got {offsets}")
+    steps = len(actions)
+    at_step = {steps - s: s for s in offsets if s <= steps}
+    probes: dict[int, dict[str, Probe]] = {}
+    obs, info = env.reset(seed=route_seed)
+    agent.reset(env.unwrapped)
+    for step, saved in enumerate(actions):
+        action = np.asarray(agent.act(obs, info), dtype=np.float32)
+        if not np.allclose(action, saved, atol=1e-5):
+            raise ValueError(
+                f"route {route_seed}: the replay departs from the saved trajectory at step {step} "
+                f"({action.tolist()} against {saved.tolist()}): not the agent it was driven with"
+            )
+        if step in at_step:
+            own = probe_state(agent, env, agent.last_plan.candidates, weights)
+            other = probe_state(agent, env, random_source(obs), weights)
+            probes[at_step[step]] = {"proposals": own, "random": other, "both": joined(own, other)}
+        obs, _, terminated, truncated, info = env.step(action)
+        if (terminated or truncated) and step < steps - 1:
+            raise ValueError(f"route {route_seed}: the replay ended at step {step} of {steps}")
+    if info["termination"] != COLLISION:
+        raise ValueError(
+            f"route {route_seed}: the replay ended in {info['termination']!r}, not a collision"
+        )
+    return probes
+
+
+def probe_evaluation(
+    cfg: DictConfig,
+    run_dir: Path,
+    routes: list[tuple],
+    offsets: Sequence[int],
+    progress: bool = True,
+) -> dict[int, list[dict[str, Probe]]]:
+    """Every collided route of ``routes`` (``collided_routes``) replayed with the agent of the
+    evaluation config ``cfg`` (trained run ``run_dir``) and probed: ``{s: [{source: probe}]}``,
+    one entry per route collided ``s`` or more steps after its start."""
+    planner = OmegaConf.to_container(cfg.planner, resolve=True)
+    found: dict[int, list[dict[str, Probe]]] = {s: [] for s in offsets}
+    for scenario, seed, actions in tqdm(routes, desc="collisions", disable=not progress):
+        agent = runner.build_agent(cfg, run_dir, seed)
+        env = runner.scenario_env(cfg, scenario, agent.env_config, expert=False)
+        source = random_proposals(planner["num_candidates"], planner["horizon"], seed)
+        probes = probe_before_collision(
+            agent, env, seed, actions, offsets, source, planner["event_weights"]
+        )
+        for s, probe in probes.items():
+            found[s].append(probe)
+    return found
+
+
+def scores(probes: list[dict[str, Probe]]) -> dict[str, dict[str, float]] | None:
+    """The metrics per source over the probed states (``None`` without any)."""
+    if not probes:
+        return None
+    return {name: source_scores(stacked([p[name] for p in probes])) for name in SOURCES}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m rawmpc_lit.eval.crashes", description=__doc__)
+    parser.add_argument(
+        "--eval", type=Path, nargs="+", required=True, help="evaluated runs' eval directories"
+    )
+    parser.add_argument("--scenario", nargs="+", help="only the routes of these scenarios")
+    parser.add_argument(
+        "--before",
+        type=int,
+        nargs="+",
+        default=[1, 2, 4, 6],
+        help="policy steps before the collision at which to probe (default: 1 2 4 6)",
+    )
+    parser.add_argument("--out", type=Path, help="also write the JSON here")
+    args = parser.parse_args(argv)
+    if min(args.before) < 1:
+        parser.error("--before takes policy steps before the collision, each >= 1")
+    per_run: dict[str, dict[int, list]] = {}
+    for eval_dir in args.eval:
+        cfg = OmegaConf.load(eval_dir / "config.yaml")
+        routes = collided_routes(eval_dir, args.scenario)
+        print(f"{eval_dir}: {len(routes)} routes ended in a collision")
+        per_run[str(eval_dir)] = probe_evaluation(cfg, Path(cfg.checkpoint), routes, args.before)
+    out: dict = {"runs": {}, "pooled": {}, "over_runs": {}}
+    for s in args.before:
+        runs = {run: scores(found[s]) for run, found in per_run.items()}
+        out["runs"][s] = {run: json_ready(m) for run, m in runs.items()}
+        out["pooled"][s] = json_ready(scores([p for found in per_run.values() for p in found[s]]))
+        kept = [m for m in runs.values() if m is not None]
+        out["over_runs"][s] = over_runs(kept) if kept else None
+    emit_json(out, args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,169 @@
+"""The collision probe: it finds the collided routes of an evaluation, replays a route exactly as
+it was driven (and refuses one that departs), and labels, before a barrier hit, the candidates
+that could still escape it."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from helpers import preset
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from rawmpc_lit.agents.rawmpc import PlanningAgent, random_proposals
+from rawmpc_lit.env import make_env
+from rawmpc_lit.eval import runner
+from rawmpc_lit.eval.crashes import collided_routes, main, probe_before_collision, scores
+from rawmpc_lit.eval.routes import RouteTrajectory, drive_route
+from rawmpc_lit.models import WorldModel
+from rawmpc_lit.paths import CONFIG_DIR
+
+WEIGHTS = {"collision_vehicle": 30.0, "collision_static": 30.0, "off_road": 10.0}
+WEIGHTS["rule_violation"] = 15.0
+HORIZON = 4
+THROTTLE, BRAKE = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
+
+
+def trajectory(termination: str | None, steps: int = 3) -> RouteTrajectory:
+    return RouteTrajectory(
+        frames=np.zeros((5 * steps + 1, 5)),
+        progress=np.zeros(steps + 1),
+        events=np.zeros((steps + 1, 4), dtype=bool),
+        actions=np.full((steps, 3), 0.5, dtype=np.float32),
+        route_length=100.0,
+        termination=termination,
+        frame_dt=0.1,
+    )
+
+
+def test_collided_routes_lists_the_routes_that_ended_in_a_collision(tmp_path) -> None:
+    with pytest.raises(FileNotFoundError, match="no saved route"):
+        collided_routes(tmp_path)
+    saved = tmp_path / "trajectories"
+    for name, termination in [
+        ("construction_zone_10000", "collision"),
+        ("construction_zone_10001", "off_road"),
+        ("construction_zone_10002", None),
+        ("highway_10003", "collision"),
+    ]:
+        trajectory(termination, steps=4).save(saved / f"{name}.npz")
+    found = collided_routes(tmp_path)
+    assert [(scenario, seed) for scenario, seed, _ in found] == [
+        ("construction_zone", 10000),
+        ("highway", 10003),
+    ]
+    assert found[0][2].shape == (4, 3)
+    only = collided_routes(tmp_path, ["construction_zone"])
+    assert [(scenario, seed) for scenario, seed, _ in only] == [("construction_zone", 10000)]
+
+
+def straight_agent(**kwargs) -> PlanningAgent:
+    """Executes its first candidate, full throttle down the lane; the other brakes fully."""
+    candidates = torch.from_numpy(
+        np.stack([np.tile(THROTTLE, (HORIZON, 1)), np.tile(BRAKE, (HORIZON, 1))])
+    )
+    torch.manual_seed(0)
+    model = WorldModel(preset("smoke")).eval()
+    return PlanningAgent(
+        model,
+        lambda obs: candidates[None].float().clone(),
+        WEIGHTS,
+        HORIZON,
+        2,
+        action_selection=False,
+        **kwargs,
+    )
+
+
+@pytest.fixture(scope="module")
+def barrier_hit():
+    """A construction-zone route whose barriers the straight agent hits after 8+ steps."""
+    env = make_env("rawmpc/construction-zone-v0", {"vehicles_count": 0, "record_frames": True})
+    for seed in range(20):
+        route = drive_route(straight_agent(), env, seed)
+        if route.termination == "collision" and len(route.actions) >= 8:
+            yield env, seed, route.actions
+            env.close()
+            return
+    raise RuntimeError("no route of the straight agent hits the barriers late enough")
+
+
+def test_before_a_barrier_hit_only_braking_early_escapes(barrier_hit) -> None:
+    env, seed, actions = barrier_hit
+    probes = probe_before_collision(
+        straight_agent(), env, seed, actions, [1, 4, 99], random_proposals(3, HORIZON), WEIGHTS
+    )
+    assert sorted(probes) == [1, 4]  # 99 steps before the collision is before the route's start
+    last, early = probes[1]["proposals"], probes[4]["proposals"]
+    # Half a second before the hit at speed, neither full throttle nor full braking (8 m/s²)
+    # avoids it; two seconds before, braking stops short of the barriers.
+    assert last.collides.tolist() == [True, True]
+    assert early.collides.tolist() == [True, False]
+    both = probes[4]["both"]
+    assert both.collides.shape == (5,) and both.collides[:2].tolist() == [True, False]
+    out = scores([probes[1], probes[4]])
+    assert out["proposals"]["states"] == 2
+    assert out["proposals"]["any_safe"] == 0.5 and out["proposals"]["first_collides"] == 1.0
+    assert out["proposals"]["argmin_collides"] >= 0.5  # at s = 1 every candidate collides
+    assert out["proposals"]["oracle_argmin_collides"] == 0.5  # the simulator's pick brakes early
+    assert scores([]) is None
+
+
+def test_a_replay_that_departs_from_the_saved_route_is_refused(barrier_hit) -> None:
+    env, seed, actions = barrier_hit
+    source = random_proposals(3, HORIZON)
+    other = actions.copy()
+    other[2] = BRAKE
+    with pytest.raises(ValueError, match="departs from the saved trajectory at step 2"):
+        probe_before_collision(straight_agent(), env, seed, other, [1], source, WEIGHTS)
+    with pytest.raises(ValueError, match="not a collision"):
+        probe_before_collision(straight_agent(), env, seed, actions[:-3], [1], source, WEIGHTS)
+    with pytest.raises(ValueError, match="replan_every=1"):
+        probe_before_collision(
+            straight_agent(replan_every=2), env, seed, actions, [1], source, WEIGHTS
+        )
+    with pytest.raises(ValueError, match=">= 1"):
+        probe_before_collision(straight_agent(), env, seed, actions, [0], source, WEIGHTS)
+
+
+def build_straight(cfg, run_dir) -> PlanningAgent:
+    """``agent.build`` of the command's test: the straight agent, whatever the run."""
+    return straight_agent()
+
+
+def test_the_command_replays_every_collision_of_an_evaluation(tmp_path, capsys) -> None:
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(
+            config_name="evaluate",
+            overrides=[
+                "scale=smoke",
+                f"agent.build={__name__}.build_straight",
+                f"planner.horizon={HORIZON}",
+                "planner.num_candidates=2",
+                f"run_dir={tmp_path / 'run'}",
+            ],
+        )
+    # The benchmark's own route tasks, as its workers run them.
+    eval_dir = tmp_path / "eval"
+    eval_dir.mkdir()
+    OmegaConf.save(cfg, eval_dir / "config.yaml")
+    for seed in range(3):
+        agent = runner.build_agent(cfg, None, seed)
+        env = runner.scenario_env(cfg, "construction_zone", agent.env_config, expert=False)
+        drive_route(agent, env, seed).save(
+            eval_dir / "trajectories" / f"construction_zone_{seed}.npz"
+        )
+    collided = collided_routes(eval_dir)
+    assert collided, "no route of the straight agent collided: the test has nothing to replay"
+    out = tmp_path / "crashes.json"
+    assert main(["--eval", str(eval_dir), "--before", "1", "99", "--out", str(out)]) == 0
+    result = json.loads(out.read_text())
+    last = result["pooled"]["1"]
+    assert last["proposals"]["states"] == len(collided)  # every collision replayed and probed
+    assert last["proposals"]["first_collides"] == 1.0  # the plan it executed ran into it
+    assert result["pooled"]["99"] is None  # no route collided 99 steps after its start
+    assert result["over_runs"]["1"]["proposals"]["first_collides"][0] == 1.0
+    assert capsys.readouterr().out.endswith(out.read_text())
