@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import runpy
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -14,6 +15,7 @@ import pytest
 import torch
 from helpers import kill_when
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 from rawmpc_lit.agents.loading import random_candidate_agent, rawmpc_agent
 from rawmpc_lit.env import make_env
@@ -180,6 +182,28 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     assert plain_raster["world_model_stage"] != base["world_model_stage"]
     mixed = dirs("train.extra_scenarios=[construction_zone]")
     assert mixed["world_model_stage"] != base["world_model_stage"]
+
+
+def test_an_edit_of_an_extra_scenarios_env_file_retrains_the_stages_that_mix_it_in(
+    tmp_path, monkeypatch
+) -> None:
+    from rawmpc_lit import env_configs
+
+    def dirs(*overrides: str) -> dict[str, Path]:
+        return {name: d for name, _, d in stage_dirs(smoke_cfg(tmp_path / "run", *overrides))}
+
+    mixed = "train.extra_scenarios=[construction_zone]"
+    base, alone = dirs(mixed), dirs()
+    conf = tmp_path / "conf"
+    shutil.copytree(CONFIG_DIR, conf)
+    node = OmegaConf.load(conf / "env" / "construction_zone.yaml")
+    node.config.zone_length = 20.0
+    OmegaConf.save(node, conf / "env" / "construction_zone.yaml")
+    monkeypatch.setattr(env_configs, "CONFIG_DIR", conf)
+    edited = dirs(mixed)
+    assert edited["world_model_stage"] != base["world_model_stage"]
+    assert edited["proposer_stage"] != base["proposer_stage"]  # it follows the world model
+    assert dirs() == alone  # a run without the extra scenario does not read the file
 
 
 @pytest.mark.filterwarnings("ignore:'rawmpc_lit.train' found in sys.modules:RuntimeWarning")
