@@ -56,9 +56,9 @@ def stage_dirs(cfg: DictConfig) -> list[tuple[str, Stage, Path]]:
     """Each stage of ``cfg.agent.stages`` with its cache directory
     ``cache_dir/<stage>/<hash>``: the hash of its config keys (less ``UNHASHED_KEYS``), of its
     code (the ``code_fingerprint`` of the stage's module and of this one, which seeds and runs it)
-    and of the stages before it. A stage that reads ``train`` also depends on the ``conf/env/``
-    files that ``train.extra_scenarios`` names (the config holds only their names): their
-    contents are part of its key."""
+    and of the stages before it. A stage that reads ``train`` or ``train.extra_scenarios`` also
+    depends on the ``conf/env/`` files that ``train.extra_scenarios`` names (the config holds
+    only their names): their contents are part of its key."""
     chain, out = "", []
     for path in cfg.agent.stages:
         fn = hydra.utils.get_method(path)
@@ -68,7 +68,7 @@ def stage_dirs(cfg: DictConfig) -> list[tuple[str, Stage, Path]]:
                 f"{path} is not a training stage (declare it with rawmpc_lit.stages.stage)"
             )
         values = {key: resolved(cfg, key) for key in keys}
-        if "train" in keys and cfg.train.get("extra_scenarios"):
+        if {"train", "train.extra_scenarios"} & set(keys) and cfg.train.get("extra_scenarios"):
             values["extra_scenario_nodes"] = extra_scenarios(cfg)
         chain = config_hash(
             {"stage": path, "config": values, "after": chain},

@@ -60,10 +60,10 @@ def test_collided_routes_lists_the_routes_that_ended_in_a_collision(tmp_path) ->
     assert [(scenario, seed) for scenario, seed, _ in only] == [("construction_zone", 10000)]
 
 
-def straight_agent(**kwargs) -> PlanningAgent:
+def straight_agent(horizon: int = HORIZON, **kwargs) -> PlanningAgent:
     """Executes its first candidate, full throttle down the lane; the other brakes fully."""
     candidates = torch.from_numpy(
-        np.stack([np.tile(THROTTLE, (HORIZON, 1)), np.tile(BRAKE, (HORIZON, 1))])
+        np.stack([np.tile(THROTTLE, (horizon, 1)), np.tile(BRAKE, (horizon, 1))])
     )
     torch.manual_seed(0)
     model = WorldModel(preset("smoke")).eval()
@@ -71,7 +71,7 @@ def straight_agent(**kwargs) -> PlanningAgent:
         model,
         lambda obs: candidates[None].float().clone(),
         WEIGHTS,
-        HORIZON,
+        horizon,
         2,
         action_selection=False,
         **kwargs,
@@ -106,10 +106,20 @@ def test_before_a_barrier_hit_only_braking_early_escapes(barrier_hit) -> None:
     assert both.collides.shape == (5,) and both.collides[:2].tolist() == [True, False]
     out = scores([probes[1], probes[4]])
     assert out["proposals"]["states"] == 2
-    assert out["proposals"]["any_safe"] == 0.5 and out["proposals"]["first_collides"] == 1.0
-    assert out["proposals"]["argmin_collides"] >= 0.5  # at s = 1 every candidate collides
+    assert out["proposals"]["any_collision_free"] == 0.5
+    assert out["proposals"]["first_collides"] == 1.0
     assert out["proposals"]["oracle_argmin_collides"] == 0.5  # the simulator's pick brakes early
     assert scores([]) is None
+
+
+def test_the_state_one_step_before_is_the_one_whose_next_step_collides(barrier_hit) -> None:
+    env, seed, actions = barrier_hit
+    one_step = straight_agent(horizon=1)  # its candidates: one step of throttle, one of braking
+    probes = probe_before_collision(
+        one_step, env, seed, actions, [1, 2], random_proposals(3, 1), WEIGHTS
+    )
+    assert probes[1]["proposals"].collides[0]  # the step the route collided on
+    assert not probes[2]["proposals"].collides[0]  # the step before it did not collide
 
 
 def test_a_replay_that_departs_from_the_saved_route_is_refused(barrier_hit) -> None:
@@ -159,6 +169,10 @@ def test_the_command_replays_every_collision_of_an_evaluation(tmp_path, capsys) 
     collided = collided_routes(eval_dir)
     assert collided, "no route of the straight agent collided: the test has nothing to replay"
     out = tmp_path / "crashes.json"
+    with pytest.raises(SystemExit):  # the evaluated run is not there
+        main(["--eval", str(eval_dir)])
+    (tmp_path / "run").mkdir()
+    (eval_dir / "trajectories" / "construction_zone_9.npz.partial.npz").write_bytes(b"cut")
     assert main(["--eval", str(eval_dir), "--before", "1", "99", "--out", str(out)]) == 0
     result = json.loads(out.read_text())
     last = result["pooled"]["1"]

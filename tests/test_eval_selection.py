@@ -86,6 +86,19 @@ def test_source_scores_known_answers() -> None:
     assert out["lateral_spread"] == pytest.approx((sd + np.std([0.0, 1.0, 0.0])) / 3)
 
 
+def test_missed_escapes_count_only_the_states_a_collision_free_candidate_could_escape() -> None:
+    collides = np.array([[True, True], [False, True], [False, False]])
+    # The world model picks candidate 0, 1, 0: a colliding one in states 0 (no choice) and 1.
+    predicted = cost([[1.0, 2.0], [3.0, 1.0], [0.0, 1.0]], [[0, 0], [0, 0], [0, 0]])
+    ends = np.zeros((3, 2, 2))
+    out = source_scores(Probe(predicted, predicted, collides, ends, ends))
+    assert out["any_collision_free"] == pytest.approx(2 / 3)
+    assert out["argmin_collides"] == pytest.approx(2 / 3)
+    assert out["missed_escape"] == pytest.approx(1 / 2)  # state 1 of states 1 and 2
+    trapped = source_scores(Probe(predicted, predicted, np.ones((3, 2), bool), ends, ends))
+    assert trapped["any_collision_free"] == 0.0 and np.isnan(trapped["missed_escape"])
+
+
 def test_within_state_corr_known_answers() -> None:
     assert within_state_corr(np.array([[1.0, 2.0, 4.0]]), np.array([[2.0, 4.0, 8.0]])) == 1.0
     assert within_state_corr(np.array([[1.0, 2.0]]), np.array([[5.0, 3.0]])) == -1.0

@@ -193,7 +193,7 @@ def test_an_edit_of_an_extra_scenarios_env_file_retrains_the_stages_that_mix_it_
         return {name: d for name, _, d in stage_dirs(smoke_cfg(tmp_path / "run", *overrides))}
 
     mixed = "train.extra_scenarios=[construction_zone]"
-    base, alone = dirs(mixed), dirs()
+    base, alone, ppo = dirs(mixed), dirs(), dirs(mixed, "agent=ppo")  # ppo reads the key alone
     conf = tmp_path / "conf"
     shutil.copytree(CONFIG_DIR, conf)
     node = OmegaConf.load(conf / "env" / "construction_zone.yaml")
@@ -203,6 +203,7 @@ def test_an_edit_of_an_extra_scenarios_env_file_retrains_the_stages_that_mix_it_
     edited = dirs(mixed)
     assert edited["world_model_stage"] != base["world_model_stage"]
     assert edited["proposer_stage"] != base["proposer_stage"]  # it follows the world model
+    assert dirs(mixed, "agent=ppo") != ppo
     assert dirs() == alone  # a run without the extra scenario does not read the file
 
 

@@ -1,5 +1,5 @@
-# The construction zone with its barriers 40-80 m ahead instead of 80-160 m: an episode of the
-# interaction meets them in 2-3 s, before most end off the road or stuck (a training scenario).
+# The construction zone with its barriers 40-80 m ahead instead of 80-160 m (under 3.5 s at the
+# start speed): a training scenario, so that more of the interaction's episodes meet them.
 name: construction_zone_near
 id: rawmpc/construction-zone-v0
 weather: sunny

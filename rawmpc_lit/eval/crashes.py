@@ -8,13 +8,15 @@ the task (``runner.build_agent``) in the same scenario env (``runner.scenario_en
 action checked against the saved trajectory's, so that a replay that departs from it is an
 error, not a silent other route. The state ``s`` policy steps before the colliding one (``s = 1``:
 the last decision before the collision; ``--before``) is probed as ``selection`` probes a state:
-the agent's own ``N`` candidates (``proposals``: for RaWMPC the proposer's, for the
-random-candidate agent its random ones) and ``N`` random smooth candidates (``random``), each
-scored by the world model (Eq. 6) and rolled out in a copy of the simulator. Per offset and
-source, ``selection``'s metrics; ``any_safe`` (the share of the states with a candidate that does
-not collide within ``H``) says whether the collision could still be escaped with such candidates
-from there, ``argmin_collides`` whether the world model's cost would pick one that does (for
-``proposals`` of RaWMPC, what the agent itself chose).
+the agent's own candidates (``proposals``: for RaWMPC the proposer's ``N``, with the ``K``
+random ones of ``planner.random_candidates`` if set; for the random-candidate agent its random
+ones) and ``N`` random smooth candidates (``random``), each scored by the world model (Eq. 6)
+and rolled out in a copy of the simulator. Per offset and source, ``selection``'s metrics:
+``any_collision_free`` says whether the collision could still be avoided with such candidates
+from there (by a candidate that does not collide within ``H``, whether or not it keeps to the
+road), ``missed_escape`` how often the world model's cost then picks one that collides. What the
+agent itself executed is ``argmin_collides`` for ``proposals`` when it selects
+(``planner.action_selection``), ``first_collides`` when it does not (the proposer alone).
 
 Over several runs (training seeds) the metrics are given per run, pooled over all their states,
 and as the mean and 95 % t-interval over the runs that had a collision.
@@ -26,7 +28,9 @@ import argparse
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
+import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
@@ -48,10 +52,18 @@ COLLISION = "collision"
 """A route's ``termination`` when it ended at a collision."""
 
 
-def collided_routes(eval_dir: Path, scenarios: Iterable[str] | None = None) -> list[tuple]:
-    """``(scenario, route seed, actions)`` of each saved route of ``eval_dir`` that ended in a
-    collision (of ``scenarios`` only, if given), in file order."""
-    files = sorted((eval_dir / "trajectories").glob("*.npz"))
+CollidedRoute = tuple[str, int, np.ndarray]
+"""``(scenario, route seed, actions (T, 3))`` of a saved route that ended in a collision."""
+
+
+def collided_routes(eval_dir: Path, scenarios: Iterable[str] | None = None) -> list[CollidedRoute]:
+    """Each saved route of ``eval_dir`` that ended in a collision (of ``scenarios`` only, if
+    given), in file order; the part files a killed save leaves are skipped."""
+    files = [
+        path
+        for path in sorted((eval_dir / "trajectories").glob("*.npz"))
+        if not path.name.endswith(".partial.npz")
+    ]
     if not files:
         raise FileNotFoundError(f"{eval_dir / 'trajectories'} holds no saved route")
     wanted = None if scenarios is None else set(scenarios)
@@ -68,17 +80,20 @@ def collided_routes(eval_dir: Path, scenarios: Iterable[str] | None = None) -> l
 
 def probe_before_collision(
     agent: PlanningAgent,
-    env,
+    env: gym.Env,
     route_seed: int,
     actions: np.ndarray,
     offsets: Sequence[int],
     random_source: Proposals,
     weights: Mapping[str, float],
 ) -> dict[int, dict[str, Probe]]:
-    """Drive ``agent`` on the route of ``route_seed`` along its saved ``actions`` ``(T, 3)``,
+    """Drive ``agent`` in ``env`` (the scenario the route was driven in) on the route of
+    ``route_seed`` along its saved ``actions`` ``(T, 3)``,
     which ended in a collision, and probe the state ``s`` steps before the colliding step for each
     ``s`` of ``offsets`` (``1 <= s <= T``; larger ones are skipped): ``{s: {source: probe}}``.
     A replay whose actions or ending differ from the saved ones is a ``ValueError``."""
+    if not isinstance(agent, PlanningAgent):
+        raise TypeError(f"only a planning agent's candidates can be probed, not {type(agent)}")
     if agent.replan_every != 1:
         raise ValueError("the probed agent must plan at every step (replan_every=1)")
     if min(offsets, default=1) < 1:
@@ -112,7 +127,7 @@ def probe_before_collision(
 def probe_evaluation(
     cfg: DictConfig,
     run_dir: Path,
-    routes: list[tuple],
+    routes: list[CollidedRoute],
     offsets: Sequence[int],
     progress: bool = True,
 ) -> dict[int, list[dict[str, Probe]]]:
@@ -157,12 +172,19 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if min(args.before) < 1:
         parser.error("--before takes policy steps before the collision, each >= 1")
+    torch.set_num_threads(1)  # as the benchmark's workers plan
     per_run: dict[str, dict[int, list]] = {}
     for eval_dir in args.eval:
         cfg = OmegaConf.load(eval_dir / "config.yaml")
+        run_dir = Path(cfg.checkpoint)
+        if not run_dir.is_dir():
+            parser.error(
+                f"{eval_dir} evaluated the run {run_dir}, which is not here (a relative path is "
+                "read from the directory the evaluation ran in)"
+            )
         routes = collided_routes(eval_dir, args.scenario)
         print(f"{eval_dir}: {len(routes)} routes ended in a collision")
-        per_run[str(eval_dir)] = probe_evaluation(cfg, Path(cfg.checkpoint), routes, args.before)
+        per_run[str(eval_dir)] = probe_evaluation(cfg, run_dir, routes, args.before)
     out: dict = {"runs": {}, "pooled": {}, "over_runs": {}}
     for s in args.before:
         runs = {run: scores(found[s]) for run, found in per_run.items()}

@@ -33,7 +33,7 @@ from rawmpc_lit.agents.base import Agent
 from rawmpc_lit.agents.privileged import OracleAgent
 from rawmpc_lit.env import make_env
 from rawmpc_lit.env.collector import default_workers
-from rawmpc_lit.env_configs import env_node
+from rawmpc_lit.env_configs import env_node, extra_scenarios
 from rawmpc_lit.eval import events, pdms
 from rawmpc_lit.eval.routes import drive_route, route_metrics
 from rawmpc_lit.eval.store import ResultStore, RouteKey
@@ -68,15 +68,18 @@ class Task:
     """``pdms`` only: the oracle's progress from the same state, if already known."""
 
 
-def config_hash(cfg: DictConfig | Mapping, drop: tuple[str, ...] = UNHASHED_KEYS) -> str:
-    """The hash an evaluation's results are filed under: its config (see ``UNHASHED_KEYS``) and
-    the code that computes a task's result: this module's (it runs the tasks) and the agent's
-    builder and training stages (``code_fingerprint``; ``cfg`` needs ``agent.build`` and
-    ``agent.stages``). How the results are tabled or logged is not part of it."""
-    agent = cfg["agent"]
-    return hashing.config_hash(
-        cfg, drop, code_fingerprint((__name__, agent["build"], *agent["stages"]))
-    )
+def config_hash(cfg: DictConfig, drop: tuple[str, ...] = UNHASHED_KEYS) -> str:
+    """The hash an evaluation's results are filed under: its config (see ``UNHASHED_KEYS``), the
+    ``conf/env/`` files it names (the evaluated scenarios, as ``scenario_config`` reads them, and
+    the training's extra scenarios: the config holds only their names) and the code that computes
+    a task's result: this module's (it runs the tasks) and the agent's builder and training stages
+    (``code_fingerprint``). How the results are tabled or logged is not part of it."""
+    data = OmegaConf.to_container(cfg, resolve=True)
+    data["scenario_nodes"] = {name: scenario_config(cfg, name) for name in cfg.eval.scenarios}
+    if OmegaConf.select(cfg, "train.extra_scenarios"):
+        data["extra_scenario_nodes"] = extra_scenarios(cfg)
+    agent = cfg.agent
+    return hashing.config_hash(data, drop, code_fingerprint((__name__, agent.build, *agent.stages)))
 
 
 def scenario_config(cfg: DictConfig, scenario: str) -> dict[str, Any]:

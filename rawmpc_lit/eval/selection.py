@@ -18,8 +18,10 @@ candidates (``random``, the interaction sampler's); ``both`` is the two together
 candidates whose first is the first proposal. Per source, over the probed states:
 
 - ``collision_rate``: the share of its candidates that collide;
-- ``any_safe``: the share of states with a candidate that does not collide (1 − the share whose
-  every candidate collides);
+- ``any_collision_free``: the share of states with a candidate that does not collide (1 − the
+  share whose every candidate collides; it may leave the road or stop);
+- ``missed_escape``: of those states, the share whose world-model least-cost candidate collides
+  (NaN without any);
 - ``first_collides``: the share of states whose first candidate collides (for ``proposals``,
   what "the proposer alone" executes);
 - ``argmin_collides``: the share of states whose world-model least-cost candidate collides (what
@@ -130,6 +132,7 @@ def source_scores(probe: Probe) -> dict[str, float]:
     argmin = predicted.total.argmin(dim=1).numpy()
     oracle = true.total.argmin(dim=1).numpy()
     mixed = collides.any(axis=1) & ~collides.all(axis=1)
+    chosen, escapable = collides[states, argmin], ~collides.all(axis=1)
     motion = {}
     for i, axis in enumerate(AXES):
         wm, sim = probe.predicted_end[..., i], probe.true_end[..., i]
@@ -138,9 +141,10 @@ def source_scores(probe: Probe) -> dict[str, float]:
         motion[f"{axis}_spread_sim"] = float(sim.std(axis=1).mean())
     return {
         "collision_rate": float(collides.mean()),
-        "any_safe": float((~collides).any(axis=1).mean()),
+        "any_collision_free": float(escapable.mean()),
+        "missed_escape": float(chosen[escapable].mean()) if escapable.any() else float("nan"),
         "first_collides": float(collides[:, 0].mean()),
-        "argmin_collides": float(collides[states, argmin].mean()),
+        "argmin_collides": float(chosen.mean()),
         "oracle_argmin_collides": float(collides[states, oracle].mean()),
         "risk_auroc": within_state_auroc(collision_risk(predicted).numpy(), collides),
         "cost_auroc": within_state_auroc(predicted.total.numpy(), collides),
