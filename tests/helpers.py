@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import signal
 import subprocess
 import time
@@ -14,11 +15,14 @@ import numpy as np
 import pytest
 import torch
 from highway_env.vehicle.behavior import IDMVehicle
+from omegaconf import OmegaConf
 
+from rawmpc_lit import env_configs
 from rawmpc_lit.env import make_env
 from rawmpc_lit.env.raster import DEFAULT_SENSOR
 from rawmpc_lit.lit.windows import drive_episode, episode_windows
 from rawmpc_lit.models.config import scale_preset as preset  # noqa: F401  (the tests use it)
+from rawmpc_lit.paths import CONFIG_DIR
 
 SCALES = ("smoke", "laptop", "paper")
 BEV_SHAPE = DEFAULT_SENSOR.shape
@@ -131,3 +135,17 @@ def survivors_of_sigterm(
         with contextlib.suppress(ProcessLookupError):
             os.killpg(process.pid, signal.SIGKILL)
         process.wait()
+
+
+def edit_env_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, scenario: str, **config) -> None:
+    """Set ``config`` values in ``conf/env/<scenario>.yaml`` of a copy of the configs (made once
+    under ``tmp_path``) that the scenario lookups by name (``env_configs``) read from then on."""
+    conf = tmp_path / "conf"
+    if not conf.exists():
+        shutil.copytree(CONFIG_DIR, conf)
+    path = conf / "env" / f"{scenario}.yaml"
+    node = OmegaConf.load(path)
+    for key, value in config.items():
+        node.config[key] = value
+    OmegaConf.save(node, path)
+    monkeypatch.setattr(env_configs, "CONFIG_DIR", conf)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import shutil
 import sqlite3
 import subprocess
 import sys
@@ -12,9 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import PROC, children, crash_env, kill_when, survivors_of_sigterm
+from helpers import PROC, children, crash_env, edit_env_file, kill_when, survivors_of_sigterm
 from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
 from rawmpc_lit.agents.privileged import IDMAgent
 from rawmpc_lit.env import SCENARIOS, make_env
@@ -305,23 +303,14 @@ def test_a_task_files_its_metrics_under_the_key_and_its_pdms_reference_under_the
 
 
 def test_an_edit_of_a_scenario_file_it_reads_changes_the_results_key(tmp_path, monkeypatch) -> None:
-    from rawmpc_lit import env_configs
-
     # Trained on the merge, evaluated on the highway: the config holds the highway's name only.
     evaluated = ("agent=idm", "env=merge", "eval.scenarios=[highway]")
     mixed = (*evaluated, "train.extra_scenarios=[construction_zone]")
     before = [runner.config_hash(eval_cfg(tmp_path, *o)) for o in (evaluated, mixed)]
-    conf = tmp_path / "conf"
-    shutil.copytree(CONFIG_DIR, conf)
-    node = OmegaConf.load(conf / "env" / "highway.yaml")
-    node.config.vehicles_count = 3
-    OmegaConf.save(node, conf / "env" / "highway.yaml")
-    monkeypatch.setattr(env_configs, "CONFIG_DIR", conf)
+    edit_env_file(tmp_path, monkeypatch, "highway", vehicles_count=3)
     edited = [runner.config_hash(eval_cfg(tmp_path, *o)) for o in (evaluated, mixed)]
     assert edited[0] != before[0] and edited[1] != before[1]
-    node = OmegaConf.load(conf / "env" / "construction_zone.yaml")
-    node.config.zone_length = 20.0
-    OmegaConf.save(node, conf / "env" / "construction_zone.yaml")
+    edit_env_file(tmp_path, monkeypatch, "construction_zone", zone_length=20.0)
     assert runner.config_hash(eval_cfg(tmp_path, *evaluated)) == edited[0]  # it reads no zone
     assert runner.config_hash(eval_cfg(tmp_path, *mixed)) != edited[1]  # trained with the zone
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import runpy
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -13,9 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from helpers import kill_when
+from helpers import edit_env_file, kill_when
 from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
 from rawmpc_lit.agents.loading import random_candidate_agent, rawmpc_agent
 from rawmpc_lit.env import make_env
@@ -187,19 +185,12 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
 def test_an_edit_of_an_extra_scenarios_env_file_retrains_the_stages_that_mix_it_in(
     tmp_path, monkeypatch
 ) -> None:
-    from rawmpc_lit import env_configs
-
     def dirs(*overrides: str) -> dict[str, Path]:
         return {name: d for name, _, d in stage_dirs(smoke_cfg(tmp_path / "run", *overrides))}
 
     mixed = "train.extra_scenarios=[construction_zone]"
     base, alone, ppo = dirs(mixed), dirs(), dirs(mixed, "agent=ppo")  # ppo reads the key alone
-    conf = tmp_path / "conf"
-    shutil.copytree(CONFIG_DIR, conf)
-    node = OmegaConf.load(conf / "env" / "construction_zone.yaml")
-    node.config.zone_length = 20.0
-    OmegaConf.save(node, conf / "env" / "construction_zone.yaml")
-    monkeypatch.setattr(env_configs, "CONFIG_DIR", conf)
+    edit_env_file(tmp_path, monkeypatch, "construction_zone", zone_length=20.0)
     edited = dirs(mixed)
     assert edited["world_model_stage"] != base["world_model_stage"]
     assert edited["proposer_stage"] != base["proposer_stage"]  # it follows the world model
