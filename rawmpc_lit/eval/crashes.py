@@ -88,10 +88,10 @@ def probe_before_collision(
     weights: Mapping[str, float],
 ) -> dict[int, dict[str, Probe]]:
     """Drive ``agent`` in ``env`` (the scenario the route was driven in) on the route of
-    ``route_seed`` along its saved ``actions`` ``(T, 3)``,
-    which ended in a collision, and probe the state ``s`` steps before the colliding step for each
-    ``s`` of ``offsets`` (``1 <= s <= T``; larger ones are skipped): ``{s: {source: probe}}``.
-    A replay whose actions or ending differ from the saved ones is a ``ValueError``."""
+    ``route_seed`` along its saved ``actions`` ``(T, 3)``, which ended in a collision, and probe
+    the state ``s`` steps before the colliding step for each ``s`` of ``offsets`` (``1 <= s <=
+    T``; larger ones are skipped): ``{s: {source: probe}}``. A replay whose actions or ending
+    differ from the saved ones is a ``ValueError``."""
     if not isinstance(agent, PlanningAgent):
         raise TypeError(f"only a planning agent's candidates can be probed, not {type(agent)}")
     if agent.replan_every != 1:
