@@ -12,7 +12,11 @@ notes: >-
   sampler's) instead of the cVAE's proposals; proposer_alone executes the first proposal without the
   world model's selection (Table 4's last row); rawmpc_mixed (ours) selects among the 10 proposals
   and 10 random smooth candidates (planner.random_candidates=10): the proposals of one state are
-  nearly one sequence, and the selection needs something to choose from. Event recall and precision are pooled over the
+  nearly one sequence, and the selection needs something to choose from. The *_map_check rows
+  (ours) are the three rows with planner.map_check=true: each predicted ego path is checked against
+  the current frame's road and barriers, which do not move, and the predicted off-road and static
+  collision risks are raised to what the map shows; the proposer's labels are ranked by that cost
+  too. Event recall and precision are pooled over the
   held-out risky episodes with a collision (any_collision: vehicle or static), scored at every step
   of the horizon; the target is a recall of at least 0.8. recall_k<k> and precision_k<k> are the
   same at 0.5 among the steps k ahead in the rollout only: a pooled recall can come from a model
@@ -36,3 +40,11 @@ claims:
     metric: CollisionPerKm
     better: rawmpc
     than: [proposer_alone]
+  - claim: "Map-checked, RaWMPC collides less than the same predictive control over random candidates"
+    metric: Collision
+    better: rawmpc_map_check
+    than: [random_candidates_map_check]
+  - claim: "Map-checked, RaWMPC collides less than the proposer alone"
+    metric: Collision
+    better: rawmpc_map_check
+    than: [proposer_alone_map_check]

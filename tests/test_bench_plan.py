@@ -36,6 +36,7 @@ def test_bench_plan_quick_json(capsys) -> None:
     results = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     for key in (
         "decision_ms",
+        "map_check_ratio",
         "oracle_decision_ms",
         "speedup",
         "model_gflops",

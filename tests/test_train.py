@@ -14,14 +14,16 @@ import pytest
 import torch
 from helpers import edit_env_file, kill_when
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 from rawmpc_lit.agents.loading import random_candidate_agent, rawmpc_agent
 from rawmpc_lit.env import make_env
-from rawmpc_lit.env.raster import OBSTACLE
+from rawmpc_lit.env.raster import OBSTACLE, RasterSpec
 from rawmpc_lit.env_configs import extra_scenarios
 from rawmpc_lit.eval import selection
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
+from rawmpc_lit.planning.map_check import MapCheckedPredictor
 from rawmpc_lit.stages.world_model import data_module, world_model_module
 from rawmpc_lit.train import run, set_threads, stage_dirs
 
@@ -66,6 +68,15 @@ def test_smoke_training_leaves_checkpoints_that_load_and_drive(tmp_path) -> None
     mixed = rawmpc_agent(run_dir, random_candidates=4)  # 4 random smooth ones after the 10
     assert len(drive(mixed)) >= 3 and mixed.last_plan.candidates.shape[1] == 14
     assert len(drive(rawmpc_agent(run_dir, proposal_temperature=3.0))) >= 3
+    checked = rawmpc_agent(run_dir, map_check=True)
+    assert isinstance(checked.controller.predictor, MapCheckedPredictor)
+    assert checked.controller.predictor.spec == RasterSpec.from_config(
+        OmegaConf.load(run_dir / "config.yaml").env.config.observation
+    )
+    assert len(drive(checked)) >= 3
+    checked_random = random_candidate_agent(run_dir, map_check=True)
+    assert isinstance(checked_random.controller.predictor, MapCheckedPredictor)
+    assert not isinstance(agent.controller.predictor, MapCheckedPredictor)  # the paper's default
     with pytest.raises(ValueError, match="random_candidates must be >= 0"):
         rawmpc_agent(run_dir, random_candidates=-1)
     # The selection check reads a trained run: steps 0 and 2 of one route, as JSON.
@@ -170,6 +181,9 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     supervision = dirs("proposer.supervision=expert")
     assert supervision["world_model_stage"] == base["world_model_stage"]
     assert supervision["proposer_stage"] != base["proposer_stage"]
+    checked = dirs("planner.map_check=true")  # the proposer's labels follow the planner's cost
+    assert checked["world_model_stage"] == base["world_model_stage"]
+    assert checked["proposer_stage"] != base["proposer_stage"]
     horizon = dirs("planner.horizon=5")  # the world model trains on H-step windows
     assert horizon["world_model_stage"] != base["world_model_stage"]
     assert dirs("agent=mbrl")["world_model_stage"] == base["world_model_stage"]

@@ -9,6 +9,10 @@
 # 20 routes each, over 5 training seeds (3 left every difference's interval too wide to read).
 # Event prediction is scored once, on the rawmpc row (the world model is shared). rawmpc_mixed
 # (ours, not the paper's) selects among the 10 proposals and 10 random smooth candidates.
+# The *_map_check rows (ours) are the first three again with
+# planner.map_check=true: the predicted paths checked against the current frame's road and
+# barriers, in the selection and in the proposer's labels (the proposer distils again, once per
+# seed for both rows that use it; the world model is the same).
 ablation:
   name: quality
   table: null
@@ -17,7 +21,10 @@ ablation:
     random_candidates: [agent.build=rawmpc_lit.agents.loading.build_random_candidates, eval.events.episodes=0]
     proposer_alone: [planner.action_selection=false, eval.events.episodes=0]
     rawmpc_mixed: [planner.random_candidates=10, eval.events.episodes=0]
-  labels: {rawmpc: "RaWMPC (proposals + selection)", random_candidates: "Random candidates + selection", proposer_alone: "Proposer alone", rawmpc_mixed: "RaWMPC, + 10 random candidates (ours)"}
+    rawmpc_map_check: [planner.map_check=true, eval.events.episodes=0]
+    random_candidates_map_check: [agent.build=rawmpc_lit.agents.loading.build_random_candidates, planner.map_check=true, eval.events.episodes=0]
+    proposer_alone_map_check: [planner.action_selection=false, planner.map_check=true, eval.events.episodes=0]
+  labels: {rawmpc: "RaWMPC (proposals + selection)", random_candidates: "Random candidates + selection", proposer_alone: "Proposer alone", rawmpc_mixed: "RaWMPC, + 10 random candidates (ours)", rawmpc_map_check: "RaWMPC, map-checked (ours)", random_candidates_map_check: "Random candidates + selection, map-checked (ours)", proposer_alone_map_check: "Proposer alone, distilled map-checked (ours)"}
   default: rawmpc
   metrics: [Collision, CollisionPerKm, OffRoad, Stuck, RC, DS, any_collision/recall, any_collision/precision, any_collision/mean_p_pos, any_collision/mean_p_neg, any_collision/auroc, any_collision/auroc_k1, any_collision/auroc_k3, any_collision/recall_k1, any_collision/precision_k1, any_collision/recall_k5, any_collision/precision_k5]
   row: rawmpc
@@ -29,5 +36,5 @@ eval:                   # plain values, not row overrides: the command line may 
 hydra:
   sweeper:
     params:
-      ablation.row: rawmpc,random_candidates,proposer_alone,rawmpc_mixed
+      ablation.row: rawmpc,random_candidates,proposer_alone,rawmpc_mixed,rawmpc_map_check,random_candidates_map_check,proposer_alone_map_check
       seed: 0,1,2,3,4

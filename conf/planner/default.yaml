@@ -4,6 +4,7 @@ num_candidates: 10      # N
 random_candidates: 0    # K random smooth candidates beside the N proposals (ours; 0: the paper's)
 proposal_temperature: 1.0  # scales the prior's std the proposals are drawn with (ours; 1: the paper's)
 action_selection: true  # false: execute the proposal directly (Table 4, last row)
+map_check: false        # ours (false: the paper's): raise the predicted static-collision and off-road risk to what the current frame's map shows of each predicted path
 event_weights:          # lambda_j (paper: off-road 10, rule 15, collisions 30; planner=highway_scale: x 3)
   collision_vehicle: 30.0
   collision_static: 30.0

@@ -15,10 +15,12 @@ import numpy as np
 import torch
 
 from rawmpc_lit.agents.history import HistoryTracker
+from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.models.proposer import ActionProposer
 from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.candidates import CandidateSampler
 from rawmpc_lit.planning.controller import Plan, PredictiveController
+from rawmpc_lit.planning.map_check import MapCheckedPredictor
 from rawmpc_lit.planning.predictors import History, LearnedPredictor
 
 Proposals = Callable[[dict[str, np.ndarray]], torch.Tensor]
@@ -26,7 +28,9 @@ Proposals = Callable[[dict[str, np.ndarray]], torch.Tensor]
 
 
 class PlanningAgent:
-    """Predictive control over the candidates ``proposals`` makes (one env)."""
+    """Predictive control over the candidates ``proposals`` makes (one env). With ``map_check``
+    (the sensor's raster; ours), the world model's static-collision and off-road predictions are
+    raised to what the current frame's map shows of each predicted path (``planning.map_check``)."""
 
     env_config: Mapping[str, Any] = {}
 
@@ -39,11 +43,15 @@ class PlanningAgent:
         num_candidates: int,
         action_selection: bool = True,
         replan_every: int = 1,
+        map_check: RasterSpec | None = None,
     ) -> None:
         if not 1 <= replan_every <= horizon:
             raise ValueError(f"replan_every must be in [1, horizon={horizon}], got {replan_every}")
+        predictor = LearnedPredictor(world_model)
+        if map_check is not None:
+            predictor = MapCheckedPredictor(predictor, map_check)
         self.controller = PredictiveController(
-            LearnedPredictor(world_model), weights, action_selection, horizon, num_candidates
+            predictor, weights, action_selection, horizon, num_candidates
         )
         self.proposals = proposals
         self.replan_every = replan_every

@@ -1,7 +1,9 @@
 """Planning benchmark: one predictive-control decision with the world model and with the oracle.
 
 ``decision_ms``: median wall time of a decision (N candidates, horizon H) with the ``laptop``
-world model on the CPU; ``oracle_decision_ms``: the same decision by simulator copies, same state;
+world model on the CPU; ``map_check_ratio``: the same decision under ``planner.map_check`` over
+the plain one (same model and state, timed alternately); ``oracle_decision_ms``: the same decision
+by simulator copies, same state;
 ``model_gflops``: analytic FLOPs of a decision over its time; ``matmul_gflops``: a large fp32
 matrix product on the same threads; ``efficiency`` = their ratio, at ``paper`` size.
 """
@@ -16,14 +18,17 @@ import torch
 
 from rawmpc_lit.env import make_env
 from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
+from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.lit.windows import drive_episode
 from rawmpc_lit.models import WorldModel
 from rawmpc_lit.models.config import scale_preset
 from rawmpc_lit.models.flops import decision_flops
 from rawmpc_lit.planning import History, LearnedPredictor, OraclePredictor, PredictiveController
+from rawmpc_lit.planning.map_check import MapCheckedPredictor
 
 UNITS = {
     "decision_ms": "ms (median, target <= 30)",
+    "map_check_ratio": "x the plain decision (median ratio, same process)",
     "oracle_decision_ms": "ms (median)",
     "speedup": "x (target >= 50)",
     "laptop_gflops": "GFLOP/s achieved (laptop)",
@@ -78,9 +83,16 @@ def run(quick: bool = False) -> dict[str, Any]:
     laptop = scale_preset("laptop")
     history, env = observed_history(env, laptop.history)
     plans = candidates(CANDIDATES, HORIZON)
-    learned = PredictiveController(LearnedPredictor(WorldModel(laptop)), DEFAULT_EVENT_WEIGHTS)
+    predictor = LearnedPredictor(WorldModel(laptop))
+    learned = PredictiveController(predictor, DEFAULT_EVENT_WEIGHTS)
+    sensor = RasterSpec.from_config(env.unwrapped.config["observation"])
+    checked = PredictiveController(MapCheckedPredictor(predictor, sensor), DEFAULT_EVENT_WEIGHTS)
     oracle = PredictiveController(OraclePredictor(), DEFAULT_EVENT_WEIGHTS)
     decision = time_decisions(learned, history, plans, repeats)
+    ratios = [
+        time_decisions(checked, history, plans, 3) / time_decisions(learned, history, plans, 3)
+        for _ in range(max(1, repeats // 6))
+    ]
     oracle_decision = time_decisions(oracle, env, plans, oracle_repeats)
 
     paper = scale_preset("paper")
@@ -93,6 +105,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     reference = matmul_gflops()
     return {
         "decision_ms": 1e3 * decision,
+        "map_check_ratio": statistics.median(ratios),
         "oracle_decision_ms": 1e3 * oracle_decision,
         "speedup": oracle_decision / decision,
         "laptop_gflops": decision_flops(laptop, CANDIDATES, HORIZON) / decision / 1e9,

@@ -25,10 +25,12 @@ import torch
 from torch.utils.data import DataLoader, IterableDataset
 from tqdm.auto import tqdm
 
+from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.candidates import CandidateSampler
 from rawmpc_lit.planning.cost import risk_aware_cost
+from rawmpc_lit.planning.map_check import MapCheckedPredictor
 from rawmpc_lit.planning.predictors import History, LearnedPredictor
 
 SUPERVISIONS = ("pos_neg", "positive_only", "expert")
@@ -42,10 +44,14 @@ def pseudo_labels(
     history: History,
     candidates: torch.Tensor,
     negatives: int,
+    map_check: RasterSpec | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``A+`` ``(B, H, 3)`` and the ``negatives`` costliest ``(B, K, H, 3)`` of ``candidates``
-    ``(B, N, H, 3)``, ranked by the frozen world model's risk-aware cost from ``history``."""
+    ``(B, N, H, 3)``, ranked by the frozen world model's risk-aware cost from ``history``: the
+    same cost the agent plans with, under ``map_check`` (``planning.map_check``) too."""
     predictor = LearnedPredictor(world_model)
+    if map_check is not None:
+        predictor = MapCheckedPredictor(predictor, map_check)
     prediction = predictor.predict_candidates(history, candidates)
     costs = risk_aware_cost(
         predictor.goal(history), prediction.displacement, prediction.events, weights
@@ -67,6 +73,7 @@ def label_states(
     seed: int = 0,
     progress: bool = True,
     device: torch.device | str = "cpu",
+    map_check: RasterSpec | None = None,
 ) -> dict[str, torch.Tensor]:
     """``states`` states drawn uniformly from ``buffer`` (every frame, its history padded as the
     agent's is), each with its labels: the ``frame`` ``(S,)``, the buffer slot of its current
@@ -99,7 +106,12 @@ def label_states(
             )
             candidates = np.stack([sampler.sample(num_samples, horizon, rng) for _ in range(size)])
             positive, negative = pseudo_labels(
-                world_model, weights, history, torch.from_numpy(candidates).to(device), negatives
+                world_model,
+                weights,
+                history,
+                torch.from_numpy(candidates).to(device),
+                negatives,
+                map_check,
             )
             positive = positive.cpu()
             if "negatives" in parts:
@@ -158,6 +170,7 @@ class ProposerDataModule(L.LightningDataModule):
         seed: int = 0,
         labels_path: Path | None = None,
         val_share: float = 0.1,
+        map_check: RasterSpec | None = None,
     ) -> None:
         super().__init__()
         if not 0.0 < val_share < 1.0 or states < 2:
@@ -165,7 +178,7 @@ class ProposerDataModule(L.LightningDataModule):
         self.world_model, self.weights, self.buffer = world_model, dict(weights), buffer
         self.horizon, self.states, self.steps, self.batch_size = horizon, states, steps, batch_size
         self.supervision, self.num_samples, self.negatives = supervision, num_samples, negatives
-        self.seed, self.labels_path = seed, labels_path
+        self.seed, self.labels_path, self.map_check = seed, labels_path, map_check
         self.validation = min(states - 1, max(1, round(val_share * states)))
         self.labels: dict[str, torch.Tensor] | None = None
 
@@ -197,6 +210,7 @@ class ProposerDataModule(L.LightningDataModule):
             self.negatives,
             self.seed,
             device=device,
+            map_check=self.map_check,
         )
 
     def _split(self, validation: bool) -> dict[str, torch.Tensor]:

@@ -10,6 +10,7 @@ from typing import Any
 import lightning as L
 from omegaconf import DictConfig
 
+from rawmpc_lit import env_configs
 from rawmpc_lit.lit.proposer_data import ProposerDataModule
 from rawmpc_lit.lit.proposer_module import ProposerModule
 from rawmpc_lit.lit.replay import ReplayBuffer
@@ -17,11 +18,19 @@ from rawmpc_lit.lit.world_model_module import WorldModelModule
 from rawmpc_lit.stages import make_logger, stage
 
 
-@stage("proposer", "trainer", "planner.horizon", "planner.event_weights", "seed")
+@stage(
+    "proposer",
+    "trainer",
+    "planner.horizon",
+    "planner.event_weights",
+    "planner.map_check",
+    "seed",
+)
 def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Self-evaluation distillation of the cVAE proposer from the frozen world model (Sec. 3.3):
     ``proposer.states`` buffer states labelled once, then ``proposer.steps`` optimisation steps
-    over them."""
+    over them. The labels rank the candidates by the cost the agent plans with
+    (``planner.map_check`` included)."""
     p = cfg.proposer
     world_model = WorldModelModule.load_from_checkpoint(run_dir / "world_model.ckpt").model
     data = ProposerDataModule(
@@ -38,6 +47,7 @@ def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         seed=cfg.seed,
         labels_path=run_dir / "labels.pt",
         val_share=p.val_share,
+        map_check=env_configs.sensor(cfg) if cfg.planner.map_check else None,
     )
     module = ProposerModule(
         world_model,

@@ -1,0 +1,136 @@
+"""The static-map check of a predicted ego path (ours, not the paper's; ``planner.map_check``).
+
+The road and the static obstacles (barriers) do not move: the current frame shows where they will
+be for as far as it reaches. ``MapCheckedPredictor`` lays the ego footprint, at each pose the
+world model predicts (displacement and heading change), onto the current BEV's ``road`` and
+``obstacles`` layers, and raises the predicted ``off_road`` and ``collision_static`` probabilities
+to what the map shows: ``E_kj <- max(E_kj, M_kj)``, with ``M`` the obstacle cover under the
+footprint and one minus the road cover under its centre. Poses between two predicted steps are
+interpolated so that a fast step cannot pass over a barrier. A pose outside the view adds nothing.
+Only the events change, so the cost is still Eq. 6; vehicles, which move, are left to the model.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from highway_env.vehicle.kinematics import Vehicle
+
+from rawmpc_lit.env.events import EVENT_TYPES
+from rawmpc_lit.env.raster import BEV_CHANNELS, RasterSpec
+from rawmpc_lit.models.world_model import Prediction, WorldModel
+from rawmpc_lit.planning.predictors import History, LearnedPredictor
+
+EGO_LENGTH, EGO_WIDTH = Vehicle.LENGTH, Vehicle.WIDTH
+"""The ego's footprint [m] (5 x 2)."""
+FOOTPRINT_ALONG = (-0.5, -0.25, 0.0, 0.25, 0.5)
+FOOTPRINT_ACROSS = (-0.5, 0.0, 0.5)
+"""Sample points of the footprint, as shares of its length and width: 1.25 m x 1 m apart, so no
+2 m barrier fits between them."""
+SUBSTEPS = 4
+"""Poses sampled per predicted step (the step's own and ``SUBSTEPS - 1`` before it)."""
+
+
+def interpolate_poses(
+    displacement: torch.Tensor, heading: torch.Tensor, substeps: int = SUBSTEPS
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(..., H, 2)`` positions and ``(..., H)`` headings (from the current pose, the origin) ->
+    ``(..., H, substeps, 2)`` and ``(..., H, substeps)``: each step's pose and the poses evenly
+    between it and the previous one, the last sub-step being the step's own."""
+    start = torch.zeros_like(displacement[..., :1, :])
+    previous = torch.cat([start, displacement[..., :-1, :]], dim=-2)
+    previous_heading = torch.cat([torch.zeros_like(heading[..., :1]), heading[..., :-1]], dim=-1)
+    share = torch.arange(1, substeps + 1, dtype=displacement.dtype, device=displacement.device)
+    share = share / substeps
+    positions = previous[..., None, :] + share[:, None] * (displacement - previous)[..., None, :]
+    headings = previous_heading[..., None] + share * (heading - previous_heading)[..., None]
+    return positions, headings
+
+
+def footprint_points(
+    positions: torch.Tensor,
+    headings: torch.Tensor,
+    length: float = EGO_LENGTH,
+    width: float = EGO_WIDTH,
+) -> torch.Tensor:
+    """Ego-frame (forward, right) sample points ``(..., P, 2)`` of the footprint at poses
+    ``positions`` ``(..., 2)`` and ``headings`` ``(...)`` (a positive heading turns right)."""
+    along = torch.tensor(FOOTPRINT_ALONG, dtype=positions.dtype, device=positions.device) * length
+    across = torch.tensor(FOOTPRINT_ACROSS, dtype=positions.dtype, device=positions.device) * width
+    a, b = torch.meshgrid(along, across, indexing="ij")
+    a, b = a.flatten(), b.flatten()
+    c, s = torch.cos(headings)[..., None], torch.sin(headings)[..., None]
+    forward = positions[..., None, 0] + a * c - b * s
+    right = positions[..., None, 1] + a * s + b * c
+    return torch.stack([forward, right], dim=-1)
+
+
+def sample_layer(
+    layer: torch.Tensor, points: torch.Tensor, spec: RasterSpec
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Bilinear samples of ``layer`` ``(B, rows, cols)`` at ego-frame points ``(B, ..., 2)``, and
+    whether each point lies within the view (``raster``'s layout: row 0 farthest ahead, column 0
+    on the left)."""
+    b, lead = points.shape[0], points.shape[1:-1]
+    flat = points.reshape(b, 1, -1, 2)
+    u = 2.0 * flat[..., 1] / (spec.cols * spec.resolution)
+    v = 2.0 * (spec.ahead - flat[..., 0]) / (spec.rows * spec.resolution) - 1.0
+    grid = torch.stack([u, v], dim=-1)
+    values = F.grid_sample(layer[:, None], grid, align_corners=False, padding_mode="border")
+    inside = (u.abs() <= 1.0) & (v.abs() <= 1.0)
+    return values.reshape(b, *lead), inside.reshape(b, *lead)
+
+
+def map_events(
+    bev: torch.Tensor, displacement: torch.Tensor, heading: torch.Tensor, spec: RasterSpec
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """What the current frame ``bev`` ``(B, C, rows, cols)`` says of the predicted poses
+    ``(B, N, H, 2)``, ``(B, N, H)``: the obstacle cover under the footprint and the off-road
+    share under its centre, each the maximum over the step's sub-steps, ``(B, N, H)`` in [0, 1]."""
+    bev = bev.to(displacement.dtype)
+    obstacles = bev[:, BEV_CHANNELS.index("obstacles")]
+    road = bev[:, BEV_CHANNELS.index("road")]
+    positions, headings = interpolate_poses(displacement, heading)
+    points = footprint_points(positions, headings)  # (B, N, H, S, P, 2)
+    cover, inside = sample_layer(obstacles, points, spec)
+    static = torch.where(inside, cover, 0.0).clamp(0.0, 1.0).amax(dim=(-1, -2))
+    surface, centre_inside = sample_layer(road, positions, spec)  # (B, N, H, S)
+    off_road = torch.where(centre_inside, 1.0 - surface, 0.0).clamp(0.0, 1.0).amax(dim=-1)
+    return static, off_road
+
+
+class MapCheckedPredictor:
+    """``LearnedPredictor``'s rollout with its ``collision_static`` and ``off_road`` raised to
+    what the current frame's static layers say of the predicted path (module docstring)."""
+
+    def __init__(self, inner: LearnedPredictor, spec: RasterSpec) -> None:
+        self.inner = inner
+        self.spec = spec
+
+    @property
+    def model(self) -> WorldModel:
+        return self.inner.model
+
+    @property
+    def masks(self) -> bool:
+        """``LearnedPredictor.masks``: also decode the predicted segmentation (explanations)."""
+        return self.inner.masks
+
+    @masks.setter
+    def masks(self, value: bool) -> None:
+        self.inner.masks = value
+
+    def predict_candidates(self, context: History, candidates: torch.Tensor) -> Prediction:
+        prediction = self.inner.predict_candidates(context, candidates)
+        static, off_road = map_events(
+            context.bev[:, -1], prediction.displacement, prediction.heading_change, self.spec
+        )
+        events = prediction.events.clone()
+        for name, checked in (("collision_static", static), ("off_road", off_road)):
+            j = EVENT_TYPES.index(name)
+            events[..., j] = torch.maximum(events[..., j], checked.to(events.dtype))
+        prediction.events = events
+        return prediction
+
+    def goal(self, context: History) -> torch.Tensor:
+        return self.inner.goal(context)
