@@ -343,20 +343,25 @@ def test_smoke_sweep_of_an_ablation_ends_in_a_report_of_real_numbers(tmp_path) -
 
 
 @pytest.mark.slow
-def test_smoke_quality_check_compares_four_candidate_sources_on_one_training(tmp_path) -> None:
+def test_smoke_quality_check_compares_every_candidate_source_on_one_training(tmp_path) -> None:
     shrink = ["eval.routes=1", "eval.events.episodes=1", "seed=0"]
     run_sweep(tmp_path, "ablation=quality", *shrink)  # joblib: two rows train at once
     table = pd.read_csv(tmp_path / "reports" / "quality.csv")
-    assert set(table.row) == {"rawmpc", "random_candidates", "proposer_alone", "rawmpc_mixed"}
+    plain = {"rawmpc", "random_candidates", "proposer_alone"}
+    checked = {f"{row}_map_check" for row in plain}
+    assert set(table.row) == plain | checked | {"rawmpc_mixed"}
     collision = table[table.metric == "Collision"]
     assert ((collision["mean"] >= 0) & (collision["mean"] <= 100)).all()
     assert (table[table.metric == "Collision"]["n"] == 2).all()  # highway + construction zone
-    stages = list(Path(os.environ["RAWMPC_CACHE"]).glob("*/*/done.json"))
-    assert len(stages) == 2, stages  # one world model and one proposer for all four rows
+    stages = sorted(
+        p.parent.parent.name for p in Path(os.environ["RAWMPC_CACHE"]).glob("*/*/done.json")
+    )
+    # One world model for all seven rows; one proposer for the plain rows, one for the checked.
+    assert stages == ["proposer_stage", "proposer_stage", "world_model_stage"], stages
     per_km = table[table.metric == "CollisionPerKm"]
-    assert len(per_km) == 4 and (per_km["mean"] >= 0).all()  # every row drove some metres
+    assert len(per_km) == 7 and (per_km["mean"] >= 0).all()  # every row drove some metres
     text = (tmp_path / "reports" / "quality.md").read_text()
-    assert "not a paper table" in text and text.count("- **") == 4  # all four claims judged
+    assert "not a paper table" in text and text.count("- **") == 6  # all six claims judged
 
 
 @pytest.mark.slow
