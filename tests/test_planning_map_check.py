@@ -13,7 +13,7 @@ from helpers import BEV_SHAPE, preset
 from rawmpc_lit.env import make_env
 from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
 from rawmpc_lit.env.events import EVENT_TYPES
-from rawmpc_lit.env.raster import BEV_CHANNELS, RasterSpec
+from rawmpc_lit.env.raster import BEV_CHANNELS, DEFAULT_SENSOR, RasterSpec
 from rawmpc_lit.lit.proposer_data import pseudo_labels
 from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.cost import risk_aware_cost
@@ -152,7 +152,7 @@ def test_the_checked_predictor_only_raises_the_two_static_events() -> None:
     torch.manual_seed(0)
     model = WorldModel(preset("smoke")).eval()
     inner = LearnedPredictor(model)
-    checked = MapCheckedPredictor(inner, RasterSpec(velocity_channels=BEV_SHAPE[0] > 5))
+    checked = MapCheckedPredictor(inner, DEFAULT_SENSOR)
     h = model.cfg.history
     history = History(torch.rand(2, h, *BEV_SHAPE), torch.randn(2, h, 7), torch.rand(2, h - 1, 3))
     history.bev[:, -1, BEV_CHANNELS.index("road")] = 0.0  # nothing of the view is road
@@ -177,7 +177,7 @@ def test_pseudo_labels_under_the_check_rank_by_the_checked_cost() -> None:
     torch.manual_seed(1)
     history = History(torch.rand(2, h, *BEV_SHAPE), torch.randn(2, h, 7), torch.rand(2, h - 1, 3))
     candidates = torch.rand(2, 12, 3, 3)
-    spec = RasterSpec(velocity_channels=BEV_SHAPE[0] > 5)
+    spec = DEFAULT_SENSOR  # the frames' sensor (BEV_SHAPE)
     positive, negatives = pseudo_labels(
         model, DEFAULT_EVENT_WEIGHTS, history, candidates, negatives=3, map_check=spec
     )
