@@ -80,6 +80,13 @@ class RasterSpec:
         behind = self.rows * self.resolution - self.ahead
         return float(np.hypot(max(self.ahead, behind), self.cols * self.resolution / 2))
 
+    def pixel_coordinates(self, forward, right):
+        """Ego-frame points [m] (``forward``, ``right``: numpy arrays or torch tensors) ->
+        fractional ``(row, col)``, cell centres at whole numbers (the layout above)."""
+        row = (self.ahead - forward) / self.resolution - 0.5
+        col = (right + self.cols * self.resolution / 2) / self.resolution - 0.5
+        return row, col
+
     def cell_centres(self) -> np.ndarray:
         """Cell centres in the ego frame, shape ``(rows, cols, 2)`` as ``(x_fwd, y_right)``."""
         x = self.ahead - (np.arange(self.rows) + 0.5) * self.resolution

@@ -25,9 +25,7 @@ from rawmpc_lit.planning.controller import Plan
 
 def to_pixels(displacement: np.ndarray, spec: RasterSpec) -> np.ndarray:
     """Ego-frame points ``(..., 2)`` (x forward, y right) [m] -> ``(..., 2)`` (row, col)."""
-    row = (spec.ahead - displacement[..., 0]) / spec.resolution - 0.5
-    col = (displacement[..., 1] + spec.cols * spec.resolution / 2) / spec.resolution - 0.5
-    return np.stack([row, col], axis=-1)
+    return np.stack(spec.pixel_coordinates(displacement[..., 0], displacement[..., 1]), axis=-1)
 
 
 def plan_figure(

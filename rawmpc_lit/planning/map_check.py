@@ -73,8 +73,11 @@ def sample_layer(
     on the left)."""
     b, lead = points.shape[0], points.shape[1:-1]
     flat = points.reshape(b, 1, -1, 2)
-    u = 2.0 * flat[..., 1] / (spec.cols * spec.resolution)
-    v = 2.0 * (spec.ahead - flat[..., 0]) / (spec.rows * spec.resolution) - 1.0
+    row, col = spec.pixel_coordinates(flat[..., 0], flat[..., 1])
+    u, v = (
+        2.0 * (col + 0.5) / spec.cols - 1.0,
+        2.0 * (row + 0.5) / spec.rows - 1.0,
+    )  # align_corners=False
     grid = torch.stack([u, v], dim=-1)
     values = F.grid_sample(layer[:, None], grid, align_corners=False, padding_mode="border")
     inside = (u.abs() <= 1.0) & (v.abs() <= 1.0)
