@@ -11,12 +11,9 @@ import torch
 from helpers import BEV_SHAPE, preset
 
 from rawmpc_lit.env import make_env
-from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
 from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.env.raster import BEV_CHANNELS, DEFAULT_SENSOR, RasterSpec
-from rawmpc_lit.lit.proposer_data import pseudo_labels
 from rawmpc_lit.models.world_model import WorldModel
-from rawmpc_lit.planning.cost import risk_aware_cost
 from rawmpc_lit.planning.map_check import (
     MapCheckedPredictor,
     footprint_points,
@@ -168,24 +165,3 @@ def test_the_checked_predictor_only_raises_the_two_static_events() -> None:
     assert checked.model is model and checked.goal(history).shape == (2, 2)
     checked.masks = True
     assert inner.masks
-
-
-def test_pseudo_labels_under_the_check_rank_by_the_checked_cost() -> None:
-    torch.manual_seed(0)
-    model = WorldModel(preset("smoke")).eval()
-    h = model.cfg.history
-    torch.manual_seed(1)
-    history = History(torch.rand(2, h, *BEV_SHAPE), torch.randn(2, h, 7), torch.rand(2, h - 1, 3))
-    candidates = torch.rand(2, 12, 3, 3)
-    spec = DEFAULT_SENSOR  # the frames' sensor (BEV_SHAPE)
-    positive, negatives = pseudo_labels(
-        model, DEFAULT_EVENT_WEIGHTS, history, candidates, negatives=3, map_check=spec
-    )
-    predictor = MapCheckedPredictor(LearnedPredictor(model), spec)
-    prediction = predictor.predict_candidates(history, candidates)
-    costs = risk_aware_cost(
-        predictor.goal(history), prediction.displacement, prediction.events, DEFAULT_EVENT_WEIGHTS
-    ).total
-    for b in range(2):
-        torch.testing.assert_close(positive[b], candidates[b, costs[b].argmin()])
-    assert negatives.shape == (2, 3, 3, 3)

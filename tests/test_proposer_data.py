@@ -10,6 +10,7 @@ import torch
 from helpers import BEV_SHAPE, preset
 
 from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
+from rawmpc_lit.env.raster import DEFAULT_SENSOR
 from rawmpc_lit.lit import proposer_data
 from rawmpc_lit.lit.proposer_data import (
     LabelledBatches,
@@ -22,6 +23,7 @@ from rawmpc_lit.lit.proposer_module import ProposerModule
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.cost import risk_aware_cost
+from rawmpc_lit.planning.map_check import MapCheckedPredictor
 from rawmpc_lit.planning.predictors import History, LearnedPredictor
 
 WEIGHTS = DEFAULT_EVENT_WEIGHTS
@@ -54,13 +56,19 @@ def buffer(episodes: int = 3, length: int = 12) -> ReplayBuffer:
     return out
 
 
-def test_pseudo_labels_are_the_cheapest_and_the_costliest_candidates() -> None:
+@pytest.mark.parametrize("map_check", [None, DEFAULT_SENSOR], ids=["plain", "map_check"])
+def test_pseudo_labels_are_the_cheapest_and_the_costliest_candidates(map_check) -> None:
+    """Ranked by the cost the agent plans with, the map check's included where it is on."""
     model, h = world_model(), 5
     torch.manual_seed(1)
     history = History(torch.rand(2, h, *BEV_SHAPE), torch.randn(2, h, 7), torch.rand(2, h - 1, 3))
     candidates = torch.rand(2, 12, 3, 3)
-    positive, negatives = pseudo_labels(model, WEIGHTS, history, candidates, negatives=4)
+    positive, negatives = pseudo_labels(
+        model, WEIGHTS, history, candidates, negatives=4, map_check=map_check
+    )
     predictor = LearnedPredictor(model)
+    if map_check is not None:
+        predictor = MapCheckedPredictor(predictor, map_check)
     prediction = predictor.predict_candidates(history, candidates)
     costs = risk_aware_cost(
         predictor.goal(history), prediction.displacement, prediction.events, WEIGHTS

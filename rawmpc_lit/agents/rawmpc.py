@@ -20,8 +20,8 @@ from rawmpc_lit.models.proposer import ActionProposer
 from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.candidates import CandidateSampler
 from rawmpc_lit.planning.controller import Plan, PredictiveController
-from rawmpc_lit.planning.map_check import MapCheckedPredictor
-from rawmpc_lit.planning.predictors import History, LearnedPredictor
+from rawmpc_lit.planning.map_check import world_model_predictor
+from rawmpc_lit.planning.predictors import History
 
 Proposals = Callable[[dict[str, np.ndarray]], torch.Tensor]
 """Maps the current observation to ``(1, N, H, 3)`` candidate sequences."""
@@ -47,11 +47,12 @@ class PlanningAgent:
     ) -> None:
         if not 1 <= replan_every <= horizon:
             raise ValueError(f"replan_every must be in [1, horizon={horizon}], got {replan_every}")
-        predictor = LearnedPredictor(world_model)
-        if map_check is not None:
-            predictor = MapCheckedPredictor(predictor, map_check)
         self.controller = PredictiveController(
-            predictor, weights, action_selection, horizon, num_candidates
+            world_model_predictor(world_model, map_check),
+            weights,
+            action_selection,
+            horizon,
+            num_candidates,
         )
         self.proposals = proposals
         self.replan_every = replan_every

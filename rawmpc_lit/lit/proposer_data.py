@@ -30,8 +30,8 @@ from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.candidates import CandidateSampler
 from rawmpc_lit.planning.cost import risk_aware_cost
-from rawmpc_lit.planning.map_check import MapCheckedPredictor
-from rawmpc_lit.planning.predictors import History, LearnedPredictor
+from rawmpc_lit.planning.map_check import world_model_predictor
+from rawmpc_lit.planning.predictors import History
 
 SUPERVISIONS = ("pos_neg", "positive_only", "expert")
 LABEL_CHUNK = 16
@@ -49,9 +49,7 @@ def pseudo_labels(
     """``A+`` ``(B, H, 3)`` and the ``negatives`` costliest ``(B, K, H, 3)`` of ``candidates``
     ``(B, N, H, 3)``, ranked by the frozen world model's risk-aware cost from ``history``: the
     same cost the agent plans with, under ``map_check`` (``planning.map_check``) too."""
-    predictor = LearnedPredictor(world_model)
-    if map_check is not None:
-        predictor = MapCheckedPredictor(predictor, map_check)
+    predictor = world_model_predictor(world_model, map_check)
     prediction = predictor.predict_candidates(history, candidates)
     costs = risk_aware_cost(
         predictor.goal(history), prediction.displacement, prediction.events, weights

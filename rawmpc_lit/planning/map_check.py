@@ -137,3 +137,12 @@ class MapCheckedPredictor:
 
     def goal(self, context: History) -> torch.Tensor:
         return self.inner.goal(context)
+
+
+def world_model_predictor(
+    model: WorldModel, map_check: RasterSpec | None = None
+) -> LearnedPredictor | MapCheckedPredictor:
+    """The world model's predictor as the agent plans with it: checked against the map of
+    ``map_check``'s frames where that sensor is given (``planner.map_check``)."""
+    predictor = LearnedPredictor(model)
+    return predictor if map_check is None else MapCheckedPredictor(predictor, map_check)
