@@ -44,6 +44,7 @@ proposer:
   latent: 32
   num_samples: 50
   negatives: 5
+  positives: 1          # A+ per state: 1 (the paper's, the cheapest); K > 1 (ours): the K cheapest, one drawn per state per batch
   beta_max: 0.1
   reconstruction: mean  # Eq. 15's -log p(A+|z,s): sum (the paper's unit-variance Gaussian NLL) | mean (ours: the squared error averaged over H x 3 values, 1/15 of sum's weight at H = 10)
   contrastive_weight: 0.1

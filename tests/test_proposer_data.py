@@ -63,8 +63,8 @@ def test_pseudo_labels_are_the_cheapest_and_the_costliest_candidates(map_check) 
     torch.manual_seed(1)
     history = History(torch.rand(2, h, *BEV_SHAPE), torch.randn(2, h, 7), torch.rand(2, h - 1, 3))
     candidates = torch.rand(2, 12, 3, 3)
-    positive, negatives = pseudo_labels(
-        model, WEIGHTS, history, candidates, negatives=4, map_check=map_check
+    positives, negatives = pseudo_labels(
+        model, WEIGHTS, history, candidates, negatives=4, map_check=map_check, positives=3
     )
     predictor = LearnedPredictor(model)
     if map_check is not None:
@@ -74,24 +74,29 @@ def test_pseudo_labels_are_the_cheapest_and_the_costliest_candidates(map_check) 
         predictor.goal(history), prediction.displacement, prediction.events, WEIGHTS
     ).total
     for b in range(2):
-        torch.testing.assert_close(positive[b], candidates[b, costs[b].argmin()])
+        torch.testing.assert_close(positives[b], candidates[b, costs[b].argsort()[:3]])
         worst = set(costs[b].argsort()[-4:].tolist())
         chosen = {int((candidates[b] == n).all(dim=(1, 2)).nonzero()) for n in negatives[b]}
         assert chosen == worst
-    assert not positive.is_inference() and not negatives.is_inference()
+    assert not positives.is_inference() and not negatives.is_inference()
+    single, _ = pseudo_labels(model, WEIGHTS, history, candidates, 4, map_check)
+    torch.testing.assert_close(single, positives[:, :1])  # the paper's: A+ alone
+    with pytest.raises(ValueError, match="positives"):
+        pseudo_labels(model, WEIGHTS, history, candidates, 4, map_check, positives=9)
 
 
 def test_labelled_states_shapes_and_expert_positives_are_the_executed_actions() -> None:
     model, data = world_model(), buffer()
     labels = label_states(model, WEIGHTS, data, 20, 3, num_samples=6, negatives=2, progress=False)
-    assert set(labels) == {"frame", "positive", "negatives"} and labels["frame"].shape == (20,)
-    assert labels["positive"].shape == (20, 3, 3) and labels["negatives"].shape == (20, 2, 3, 3)
-    assert labels["positive"][..., 0].abs().max() <= 1 and labels["positive"][..., 1:].min() >= 0
+    assert set(labels) == {"frame", "positives", "negatives"} and labels["frame"].shape == (20,)
+    assert labels["positives"].shape == (20, 1, 3, 3)
+    assert labels["negatives"].shape == (20, 2, 3, 3)
+    assert labels["positives"][..., 0].abs().max() <= 1 and labels["positives"][..., 1:].min() >= 0
     assert 0 <= labels["frame"].min() and labels["frame"].max() < len(data)
 
     # The frames are the buffer's observations of those slots, as a sampled window holds them.
     states = with_frames(labels, data)
-    assert set(states) == {"bev", "ego", "positive", "negatives"}
+    assert set(states) == {"bev", "ego", "positives", "negatives"}
     frame = labels["frame"].numpy()
     assert states["bev"].dtype == torch.float16 and states["bev"].shape == (20, *BEV_SHAPE)
     np.testing.assert_array_equal(states["bev"].numpy(), data.bev[frame])
@@ -101,15 +106,20 @@ def test_labelled_states_shapes_and_expert_positives_are_the_executed_actions() 
 
     # Expert: the executed actions from each warm-up frame on (episode 0's are (0, t/20, 0)).
     expert = label_states(model, WEIGHTS, data, 10, 3, supervision="expert", progress=False)
-    assert set(expert) == {"frame", "positive"}
+    assert set(expert) == {"frame", "positives"}
     frame = expert["frame"].numpy()
     assert data.warmup[frame].all()
     np.testing.assert_array_equal(
-        expert["positive"].numpy(), data.actions[frame[:, None] + np.arange(3)]
+        expert["positives"][:, 0].numpy(), data.actions[frame[:, None] + np.arange(3)]
     )
 
     again = label_states(model, WEIGHTS, data, 20, 3, num_samples=6, negatives=2, progress=False)
     torch.testing.assert_close(again, labels)  # the seed fixes them
+    several = label_states(
+        model, WEIGHTS, data, 20, 3, num_samples=6, negatives=2, progress=False, positives=3
+    )
+    assert several["positives"].shape == (20, 3, 3, 3)
+    torch.testing.assert_close(several["positives"][:, :1], labels["positives"])  # A+ first
 
 
 def test_label_errors() -> None:
@@ -117,6 +127,10 @@ def test_label_errors() -> None:
         label_states(world_model(), WEIGHTS, buffer(), 4, 3, supervision="teacher")
     with pytest.raises(ValueError, match="states"):
         label_states(world_model(), WEIGHTS, buffer(), 0, 3)
+    with pytest.raises(ValueError, match="positives"):
+        label_states(world_model(), WEIGHTS, buffer(), 4, 3, num_samples=6, positives=5)
+    with pytest.raises(ValueError, match="positives"):
+        label_states(world_model(), WEIGHTS, buffer(), 4, 3, positives=0)
 
 
 def test_labels_are_written_once_and_read_back(tmp_path, monkeypatch) -> None:
@@ -131,8 +145,8 @@ def test_labels_are_written_once_and_read_back(tmp_path, monkeypatch) -> None:
     first = module()
     first.setup()
     assert path.exists() and not path.with_suffix(".partial").exists()
-    assert set(torch.load(path, weights_only=True)) == {"frame", "positive", "negatives"}
-    assert set(first.labels) == {"bev", "ego", "positive", "negatives"}
+    assert set(torch.load(path, weights_only=True)) == {"frame", "positives", "negatives"}
+    assert set(first.labels) == {"bev", "ego", "positives", "negatives"}
 
     def no_labelling(*args, **kwargs):
         raise AssertionError("labelled again although labels.pt exists")
@@ -159,13 +173,26 @@ def test_labels_are_written_once_and_read_back(tmp_path, monkeypatch) -> None:
 
 
 def test_batches_are_drawn_from_the_labelled_states() -> None:
-    labels = {"positive": torch.arange(6.0)[:, None], "ego": -torch.arange(6.0)[:, None]}
+    labels = {"positives": torch.arange(6.0)[:, None, None], "ego": -torch.arange(6.0)[:, None]}
     batches = list(LabelledBatches(labels, batch=50, steps=3, seed=0))
-    assert len(batches) == 3
+    assert len(batches) == 3 and set(batches[0]) == {"positive", "ego"}
     seen = torch.cat([b["positive"] for b in batches])
     assert set(seen.flatten().tolist()) == set(range(6))  # all of them, nothing else
     for b in batches:
         torch.testing.assert_close(b["ego"], -b["positive"])  # rows stay together
+
+
+def test_each_batch_draws_one_of_a_states_positives_uniformly() -> None:
+    """State s has positives 10 s + 0..3: a batch row holds one of its own state's, and over
+    8000 draws each of the four comes up a quarter of the time (binomial sd 0.005; within 0.03)."""
+    positives = 10 * torch.arange(5.0)[:, None, None] + torch.arange(4.0)[None, :, None]
+    labels = {"positives": positives, "ego": torch.arange(5.0)[:, None]}
+    batches = list(LabelledBatches(labels, batch=400, steps=20, seed=0))
+    drawn = torch.cat([b["positive"][:, 0] for b in batches])
+    state = torch.cat([b["ego"][:, 0] for b in batches])
+    torch.testing.assert_close(torch.div(drawn, 10, rounding_mode="floor"), state)
+    shares = torch.bincount((drawn % 10).long(), minlength=4) / len(drawn)
+    assert (shares - 0.25).abs().max() < 0.03
 
 
 def test_the_distilled_proposer_proposes_per_state_what_its_labels_say() -> None:
@@ -181,7 +208,7 @@ def test_the_distilled_proposer_proposes_per_state_what_its_labels_say() -> None
     labels = {
         "bev": full[:, None, None, None].expand(n, *BEV_SHAPE).half(),
         "ego": torch.zeros(n, 7),
-        "positive": positive,
+        "positives": positive[:, None],
         "negatives": negatives,
     }
     module = ProposerModule(model, horizon=horizon, lr=3e-3, max_steps=300)
@@ -202,3 +229,28 @@ def test_the_distilled_proposer_proposes_per_state_what_its_labels_say() -> None
     assert scores["proposer/val_label_variance"] == pytest.approx(0.16 * 2 / 3, rel=1e-4)
     # The closest of the 10 proposals is no farther than the prior mean's plan, up to noise.
     assert scores["proposer/val_best_mse"] <= scores["proposer/val_mse"] + 1e-3
+
+
+def test_with_two_positives_a_state_the_proposals_cover_both() -> None:
+    """One kind of state, two good manoeuvres (brake / throttle, K+ = 2): the trained proposals
+    come near each of them (the closest within 0.02 MSE of either, where a plan halfway between
+    is 0.107 from both) and are spread (std over 0.1 of the action box); the latent is used."""
+    torch.manual_seed(0)
+    horizon, n = 4, 32
+    brake, throttle = torch.tensor([0.0, 0.0, 0.8]), torch.tensor([0.0, 0.8, 0.0])
+    labels = {
+        "bev": torch.zeros(n, *BEV_SHAPE).half(),
+        "ego": torch.zeros(n, 7),
+        "positives": torch.stack([brake, throttle])[None, :, None].repeat(n, 1, horizon, 1),
+        "negatives": torch.full((n, 3, horizon, 3), 0.5),
+    }
+    module = ProposerModule(world_model(), horizon=horizon, lr=3e-3, max_steps=300)
+    trainer = L.Trainer(
+        max_steps=300, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+        enable_model_summary=False,
+    )  # fmt: skip
+    trainer.fit(module, torch.utils.data.DataLoader(LabelledBatches(labels, 16, 300, 0), None))
+    batch = torch.utils.data.DataLoader([labels], batch_size=None)
+    scores = trainer.validate(module, batch, verbose=False)[0]
+    assert scores["proposer/val_best_mse"] < 0.02
+    assert scores["proposer/val_spread"] > 0.1 and scores["proposer/val_kl"] > 0.1

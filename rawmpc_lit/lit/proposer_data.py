@@ -2,11 +2,15 @@
 
 Pseudo-labels come from the frozen world model: for each state, ``num_samples`` smooth
 candidates are rolled out and scored with the risk-aware cost (Eq. 6); the cheapest is the
-positive ``A+`` and the ``negatives`` costliest are the negatives. Labelling is what costs (one
+positive ``A+`` and the ``negatives`` costliest are the negatives. With ``positives`` K+ > 1
+(ours; the paper's is 1) the K+ cheapest are all positives, and each training batch draws one of
+them per state, uniformly: a state then has several good manoeuvres for the cVAE's latent to tell
+apart, where the single argmin gives it one and the latent collapses. Labelling is what costs (one
 world-model rollout per candidate), fitting the cVAE to the labels is cheap, so the states are
 labelled once and the proposer then takes as many optimisation steps over them as its budget
 allows (``proposer.states`` and ``proposer.steps``). The ``expert`` supervision (Table 6) labels
-warm-up windows with the IDM/MOBIL driver's executed actions instead, with no negatives.
+warm-up windows with the IDM/MOBIL driver's executed actions instead (one positive), with no
+negatives.
 
 A share of the labelled states (``val_share``) is held out: the proposer is scored on them
 (``ProposerModule.validation_step``), not trained. The labels are written to ``labels.pt`` in the
@@ -45,10 +49,13 @@ def pseudo_labels(
     candidates: torch.Tensor,
     negatives: int,
     map_check: RasterSpec | None = None,
+    positives: int = 1,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """``A+`` ``(B, H, 3)`` and the ``negatives`` costliest ``(B, K, H, 3)`` of ``candidates``
-    ``(B, N, H, 3)``, ranked by the frozen world model's risk-aware cost from ``history``: the
-    same cost the agent plans with, under ``map_check`` (``planning.map_check``) too."""
+    """The ``positives`` cheapest ``(B, K+, H, 3)``, cheapest first (``A+`` first), and the
+    ``negatives`` costliest ``(B, K, H, 3)`` of ``candidates`` ``(B, N, H, 3)``, ranked by the
+    frozen world model's risk-aware cost from ``history``: the same cost the agent plans with,
+    under ``map_check`` (``planning.map_check``) too."""
+    check_label_counts(candidates.shape[1], positives, negatives)
     predictor = world_model_predictor(world_model, map_check)
     prediction = predictor.predict_candidates(history, candidates)
     costs = risk_aware_cost(
@@ -56,7 +63,16 @@ def pseudo_labels(
     ).total
     order = torch.argsort(costs, dim=1)
     rows = torch.arange(candidates.shape[0], device=costs.device)[:, None]
-    return candidates[rows[:, 0], order[:, 0]], candidates[rows, order[:, -negatives:]]
+    return candidates[rows, order[:, :positives]], candidates[rows, order[:, -negatives:]]
+
+
+def check_label_counts(num_samples: int, positives: int, negatives: int) -> None:
+    """Raise unless ``positives`` >= 1 and ``negatives`` >= 0 fit apart in ``num_samples``."""
+    if positives < 1 or negatives < 0 or positives + negatives > num_samples:
+        raise ValueError(
+            f"need positives >= 1, negatives >= 0 and positives + negatives <= num_samples, "
+            f"got {positives}, {negatives} and {num_samples}"
+        )
 
 
 def label_states(
@@ -72,29 +88,33 @@ def label_states(
     progress: bool = True,
     device: torch.device | str = "cpu",
     map_check: RasterSpec | None = None,
+    positives: int = 1,
 ) -> dict[str, torch.Tensor]:
     """``states`` states drawn uniformly from ``buffer`` (every frame, its history padded as the
     agent's is), each with its labels: the ``frame`` ``(S,)``, the buffer slot of its current
-    observation, ``positive`` ``(S, H, 3)`` and, for ``pos_neg``, ``negatives``
-    ``(S, K, H, 3)``. ``expert``: windows of the warm-up clips, their executed actions. The world
+    observation, ``positives`` ``(S, K+, H, 3)`` (cheapest first) and, for ``pos_neg``,
+    ``negatives`` ``(S, K, H, 3)``. ``expert``: windows of the warm-up clips, their executed
+    actions (``K+ = 1``). The world
     model ranks on ``device``; the labels are kept on the CPU (``with_frames`` adds the
     observations)."""
     if supervision not in SUPERVISIONS:
         raise ValueError(f"unknown supervision {supervision!r}; choose one of {SUPERVISIONS}")
     if states < 1:
         raise ValueError(f"states must be >= 1, got {states}")
+    if supervision != "expert":
+        check_label_counts(num_samples, positives, negatives if supervision == "pos_neg" else 0)
     h = world_model.cfg.history
     world_model = world_model.to(device)
     rng = np.random.default_rng(seed)
     sampler = CandidateSampler()
-    parts: dict[str, list[torch.Tensor]] = {"frame": [], "positive": []}
+    parts: dict[str, list[torch.Tensor]] = {"frame": [], "positives": []}
     if supervision == "pos_neg":
         parts["negatives"] = []
     for start in tqdm(range(0, states, LABEL_CHUNK), desc="label", disable=not progress):
         size = min(LABEL_CHUNK, states - start)
         if supervision == "expert":
             window = buffer.sample(size, h + horizon, rng, warmup_only=True)
-            positive = window["actions"][:, h - 1 : h - 1 + horizon]
+            positive = window["actions"][:, None, h - 1 : h - 1 + horizon]
         else:
             window = buffer.sample(size, h, rng, padded_history=h)
             history = History(
@@ -110,12 +130,13 @@ def label_states(
                 torch.from_numpy(candidates).to(device),
                 negatives,
                 map_check,
+                positives,
             )
             positive = positive.cpu()
             if "negatives" in parts:
                 parts["negatives"].append(negative.cpu())
         parts["frame"].append(window["slot"][:, h - 1])
-        parts["positive"].append(positive)
+        parts["positives"].append(positive)
     return {key: torch.cat(value) for key, value in parts.items()}
 
 
@@ -131,7 +152,9 @@ def with_frames(
 
 
 class LabelledBatches(IterableDataset):
-    """``steps`` batches of labelled states, drawn uniformly with replacement."""
+    """``steps`` batches of labelled states, drawn uniformly with replacement; each state's
+    ``positive`` ``(B, H, 3)`` is one of its ``positives``, drawn uniformly (with one positive
+    a state, that one)."""
 
     def __init__(self, labels: Mapping[str, torch.Tensor], batch: int, steps: int, seed: int):
         self.labels, self.batch, self.steps = labels, batch, steps
@@ -141,17 +164,25 @@ class LabelledBatches(IterableDataset):
         return self.steps
 
     def __iter__(self) -> Iterator[dict[str, torch.Tensor]]:
-        size = len(self.labels["positive"])
+        size, count = self.labels["positives"].shape[:2]
         for _ in range(self.steps):
             index = torch.randint(size, (self.batch,), generator=self.generator)
-            yield {key: value[index] for key, value in self.labels.items()}
+            batch = {key: value[index] for key, value in self.labels.items()}
+            positives = batch.pop("positives")
+            choice = (
+                torch.randint(count, (self.batch,), generator=self.generator)
+                if count > 1
+                else torch.zeros(self.batch, dtype=torch.long)
+            )
+            yield {**batch, "positive": positives[torch.arange(self.batch), choice]}
 
 
 class ProposerDataModule(L.LightningDataModule):
     """Labels ``states`` buffer states with the frozen world model (or reads ``labels_path``
     if an earlier run wrote it, with the same ``buffer``), then serves ``steps`` batches of
-    ``batch_size`` of them (``with_frames``); the last ``val_share`` of the states (at least one,
-    and one fewer than all) are the validation batch instead."""
+    ``batch_size`` of them (``LabelledBatches``); the last ``val_share`` of the states (at least
+    one, and one fewer than all) are the validation batch instead, with all their
+    ``positives``."""
 
     def __init__(
         self,
@@ -169,6 +200,7 @@ class ProposerDataModule(L.LightningDataModule):
         labels_path: Path | None = None,
         val_share: float = 0.1,
         map_check: RasterSpec | None = None,
+        positives: int = 1,
     ) -> None:
         super().__init__()
         if not 0.0 < val_share < 1.0 or states < 2:
@@ -177,6 +209,7 @@ class ProposerDataModule(L.LightningDataModule):
         self.horizon, self.states, self.steps, self.batch_size = horizon, states, steps, batch_size
         self.supervision, self.num_samples, self.negatives = supervision, num_samples, negatives
         self.seed, self.labels_path, self.map_check = seed, labels_path, map_check
+        self.positives = positives
         self.validation = min(states - 1, max(1, round(val_share * states)))
         self.labels: dict[str, torch.Tensor] | None = None
 
@@ -209,6 +242,7 @@ class ProposerDataModule(L.LightningDataModule):
             self.seed,
             device=device,
             map_check=self.map_check,
+            positives=self.positives,
         )
 
     def _split(self, validation: bool) -> dict[str, torch.Tensor]:

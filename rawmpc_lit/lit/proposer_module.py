@@ -1,17 +1,19 @@
 """``ProposerModule``: self-evaluation distillation of the proposer (paper Sec. 3.3).
 
 Trains the cVAE (Eq. 15) on states the frozen world model has labelled (``ProposerDataModule``):
-each batch holds the current frames, their positive ``A+`` and, for the ``pos_neg`` supervision,
-the negatives. Without negatives (``positive_only``, ``expert``; Table 6) the contrastive term is
-dropped. ``beta`` rises linearly from 0 to ``beta_max`` over ``max_steps``; ``reconstruction``
-says how Eq. 15's reconstruction term sums the sequence (``proposer_losses``).
+each batch holds the current frames, their positive ``A+`` (one of each state's positives,
+``ProposerDataModule``) and, for the ``pos_neg`` supervision, the negatives. Without negatives
+(``positive_only``, ``expert``; Table 6) the contrastive term is dropped. ``beta`` rises
+linearly from 0 to ``beta_max`` over ``max_steps``; ``reconstruction`` says how Eq. 15's
+reconstruction term sums the sequence (``proposer_losses``).
 
 Validation, on held-out labelled states: ``val_mse``, how far the plan decoded from the prior's
-mean is from ``A+``, against ``val_label_variance``, the MSE of the best constant plan (a
-proposer that ignores the state scores that); ``val_best_mse``, the MSE of the closest of
-``proposals`` sampled plans; ``val_spread``, their standard deviation within a state (0: the
-proposals are one plan); and ``val_kl``, ``KL(q+ || p^c)`` in nats (near 0: the latent carries
-nothing about ``A+``, it has collapsed).
+mean is from ``A+`` (the cheapest positive), against ``val_label_variance``, the MSE of the best
+constant plan (a proposer that ignores the state scores that); ``val_best_mse``, the MSE of the
+closest of ``proposals`` sampled plans to each positive, averaged over the positives (with
+several, how well the proposals cover them); ``val_spread``, their standard deviation within a
+state (0: the proposals are one plan); and ``val_kl``, ``KL(q+ || p^c)`` in nats (near 0: the
+latent carries nothing about ``A+``, it has collapsed).
 """
 
 from __future__ import annotations
@@ -72,7 +74,8 @@ class ProposerModule(L.LightningModule):
         return losses["total"]
 
     def validation_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
-        bev, positive = batch["bev"].float(), batch["positive"]
+        bev, positives = batch["bev"].float(), batch["positives"]
+        positive = positives[:, 0]
         context = self.proposer.condition(bev, batch["ego"])
         prior = self.proposer.conditional_prior(context)
         mean_plan = self.proposer.decode(context, prior.mu)
@@ -80,7 +83,11 @@ class ProposerModule(L.LightningModule):
         plans = self.proposer.propose(bev, batch["ego"], self.hparams.proposals, generator)
         scores = {
             "val_mse": F.mse_loss(mean_plan, positive),
-            "val_best_mse": (plans - positive[:, None]).pow(2).mean(dim=(-2, -1)).amin(1).mean(),
+            "val_best_mse": (plans[:, None] - positives[:, :, None])
+            .pow(2)
+            .mean(dim=(-2, -1))
+            .amin(2)
+            .mean(),
             "val_label_variance": (positive - positive.mean(dim=0)).pow(2).mean(),
             "val_spread": plans.std(dim=1).mean(),
             "val_kl": kl_divergence(self.proposer.encode(context, positive), prior).mean(),

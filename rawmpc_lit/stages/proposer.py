@@ -48,6 +48,7 @@ def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         labels_path=run_dir / "labels.pt",
         val_share=p.val_share,
         map_check=env_configs.sensor(cfg) if cfg.planner.map_check else None,
+        positives=p.positives,
     )
     module = ProposerModule(
         world_model,
