@@ -55,7 +55,11 @@ def pseudo_labels(
     ``negatives`` costliest ``(B, K, H, 3)`` of ``candidates`` ``(B, N, H, 3)``, ranked by the
     frozen world model's risk-aware cost from ``history``: the same cost the agent plans with,
     under ``map_check`` (``planning.map_check``) too."""
-    check_label_counts(candidates.shape[1], positives, negatives)
+    if positives < 1 or negatives < 0 or positives + negatives > candidates.shape[1]:
+        raise ValueError(
+            f"need positives >= 1, negatives >= 0 and positives + negatives <= num_samples, "
+            f"got {positives}, {negatives} and {candidates.shape[1]}"
+        )
     predictor = world_model_predictor(world_model, map_check)
     prediction = predictor.predict_candidates(history, candidates)
     costs = risk_aware_cost(
@@ -64,15 +68,6 @@ def pseudo_labels(
     order = torch.argsort(costs, dim=1)
     rows = torch.arange(candidates.shape[0], device=costs.device)[:, None]
     return candidates[rows, order[:, :positives]], candidates[rows, order[:, -negatives:]]
-
-
-def check_label_counts(num_samples: int, positives: int, negatives: int) -> None:
-    """Raise unless ``positives`` >= 1 and ``negatives`` >= 0 fit apart in ``num_samples``."""
-    if positives < 1 or negatives < 0 or positives + negatives > num_samples:
-        raise ValueError(
-            f"need positives >= 1, negatives >= 0 and positives + negatives <= num_samples, "
-            f"got {positives}, {negatives} and {num_samples}"
-        )
 
 
 def label_states(
@@ -101,8 +96,6 @@ def label_states(
         raise ValueError(f"unknown supervision {supervision!r}; choose one of {SUPERVISIONS}")
     if states < 1:
         raise ValueError(f"states must be >= 1, got {states}")
-    if supervision != "expert":
-        check_label_counts(num_samples, positives, negatives if supervision == "pos_neg" else 0)
     h = world_model.cfg.history
     world_model = world_model.to(device)
     rng = np.random.default_rng(seed)
@@ -169,7 +162,7 @@ class LabelledBatches(IterableDataset):
             index = torch.randint(size, (self.batch,), generator=self.generator)
             batch = {key: value[index] for key, value in self.labels.items()}
             positives = batch.pop("positives")
-            choice = (
+            choice = (  # one positive a state: no draw, the states' draws alone make the batch
                 torch.randint(count, (self.batch,), generator=self.generator)
                 if count > 1
                 else torch.zeros(self.batch, dtype=torch.long)
