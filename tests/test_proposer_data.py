@@ -195,11 +195,24 @@ def test_each_batch_draws_one_of_a_states_positives_uniformly() -> None:
     assert (shares - 0.25).abs().max() < 0.03
 
 
+def distil_and_score(
+    labels: dict[str, torch.Tensor], horizon: int
+) -> tuple[ProposerModule, dict[str, float]]:
+    """A proposer trained for 300 steps of 16 on ``labels``, and its validation scores on all
+    of them."""
+    module = ProposerModule(world_model(), horizon=horizon, lr=3e-3, max_steps=300)
+    trainer = L.Trainer(
+        max_steps=300, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+        enable_model_summary=False,
+    )  # fmt: skip
+    trainer.fit(module, torch.utils.data.DataLoader(LabelledBatches(labels, 16, 300, 0), None))
+    batch = torch.utils.data.DataLoader([labels], batch_size=None)
+    return module, trainer.validate(module, batch, verbose=False)[0]
+
+
 def test_the_distilled_proposer_proposes_per_state_what_its_labels_say() -> None:
     """Two kinds of state (an empty BEV and a full one) labelled with opposite manoeuvres (brake
     / throttle): after training, the proposals of each kind are that kind's positive."""
-    torch.manual_seed(0)
-    model = world_model()
     horizon, n = 4, 32
     full = torch.arange(n) % 2 == 1
     brake, throttle = torch.tensor([0.0, 0.0, 0.8]), torch.tensor([0.0, 0.8, 0.0])
@@ -211,20 +224,13 @@ def test_the_distilled_proposer_proposes_per_state_what_its_labels_say() -> None
         "positives": positive[:, None],
         "negatives": negatives,
     }
-    module = ProposerModule(model, horizon=horizon, lr=3e-3, max_steps=300)
-    trainer = L.Trainer(
-        max_steps=300, logger=False, enable_checkpointing=False, enable_progress_bar=False,
-        enable_model_summary=False,
-    )  # fmt: skip
-    trainer.fit(module, torch.utils.data.DataLoader(LabelledBatches(labels, 16, 300, 0), None))
+    module, scores = distil_and_score(labels, horizon)
     with torch.no_grad():
         plans = module.proposer.propose(labels["bev"][:2].float(), labels["ego"][:2], n=10)
     assert (plans[0] - brake).abs().mean() < 0.1
     assert (plans[1] - throttle).abs().mean() < 0.1
 
     # Validation scores it against the best constant plan: far below it (one plan per kind).
-    batch = torch.utils.data.DataLoader([labels], batch_size=None)
-    scores = trainer.validate(module, batch, verbose=False)[0]
     assert scores["proposer/val_mse"] < 0.1 * scores["proposer/val_label_variance"]
     assert scores["proposer/val_label_variance"] == pytest.approx(0.16 * 2 / 3, rel=1e-4)
     # The closest of the 10 proposals is no farther than the prior mean's plan, up to noise.
@@ -235,7 +241,6 @@ def test_with_two_positives_a_state_the_proposals_cover_both() -> None:
     """One kind of state, two good manoeuvres (brake / throttle, K+ = 2): the trained proposals
     come near each of them (the closest within 0.02 MSE of either, where a plan halfway between
     is 0.107 from both) and are spread (std over 0.1 of the action box); the latent is used."""
-    torch.manual_seed(0)
     horizon, n = 4, 32
     brake, throttle = torch.tensor([0.0, 0.0, 0.8]), torch.tensor([0.0, 0.8, 0.0])
     labels = {
@@ -244,13 +249,6 @@ def test_with_two_positives_a_state_the_proposals_cover_both() -> None:
         "positives": torch.stack([brake, throttle])[None, :, None].repeat(n, 1, horizon, 1),
         "negatives": torch.full((n, 3, horizon, 3), 0.5),
     }
-    module = ProposerModule(world_model(), horizon=horizon, lr=3e-3, max_steps=300)
-    trainer = L.Trainer(
-        max_steps=300, logger=False, enable_checkpointing=False, enable_progress_bar=False,
-        enable_model_summary=False,
-    )  # fmt: skip
-    trainer.fit(module, torch.utils.data.DataLoader(LabelledBatches(labels, 16, 300, 0), None))
-    batch = torch.utils.data.DataLoader([labels], batch_size=None)
-    scores = trainer.validate(module, batch, verbose=False)[0]
+    _, scores = distil_and_score(labels, horizon)
     assert scores["proposer/val_best_mse"] < 0.02
     assert scores["proposer/val_spread"] > 0.1 and scores["proposer/val_kl"] > 0.1
