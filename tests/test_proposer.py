@@ -89,10 +89,16 @@ def test_the_proposal_temperature_scales_how_far_the_proposals_spread() -> None:
         plans = proposer.propose(bev, ego, 50, generator, temperature=temperature)
         return float(plans.std(dim=1).mean())
 
-    assert spread(1e-6) < 1e-4  # all drawn at the prior's mean: one sequence
+    assert spread(0.0) == 0.0  # all at the prior's mean: one sequence
     assert spread(0.5) < spread(1.0) < spread(3.0)
-    with pytest.raises(ValueError, match="temperature must be > 0"):
-        proposer.propose(bev, ego, 2, temperature=0.0)
+    with torch.inference_mode():
+        context = proposer.condition(bev, ego)
+        mean = proposer.decode(context, proposer.conditional_prior(context).mu[:, None])
+    torch.testing.assert_close(
+        proposer.propose(bev, ego, 3, temperature=0.0), mean.expand(-1, 3, -1, -1)
+    )
+    with pytest.raises(ValueError, match="temperature must be >= 0"):
+        proposer.propose(bev, ego, 2, temperature=-1.0)
 
 
 @pytest.mark.parametrize("with_negatives", [True, False])

@@ -107,9 +107,10 @@ class ActionProposer(nn.Module):
         temperature: float = 1.0,
     ) -> torch.Tensor:
         """``n`` candidates ``(B, n, H, 3)`` decoded from prior samples; ``temperature`` scales
-        the prior's standard deviation they are drawn with (1: the prior itself)."""
-        if temperature <= 0:
-            raise ValueError(f"temperature must be > 0, got {temperature}")
+        the prior's standard deviation they are drawn with (1: the prior itself; 0: each is the
+        prior's mean decoded)."""
+        if temperature < 0:
+            raise ValueError(f"temperature must be >= 0, got {temperature}")
         context = self.condition(bev, ego)
         prior = self.conditional_prior(context)
         expanded = Gaussian(
