@@ -16,7 +16,11 @@ notes: >-
   (ours) are the three rows with planner.map_check=true: each predicted ego path is checked against
   the current frame's road and barriers, which do not move, and the predicted off-road and static
   collision risks are raised to what the map shows; the proposer's labels are ranked by that cost
-  too. Event recall and precision are pooled over the
+  too. rawmpc_mixed_map_check is rawmpc_mixed under the check; rawmpc_half_random_map_check selects
+  among 5 proposals and 5 random smooth candidates, the same N = 10 as rawmpc and
+  random_candidates; proposer_mean_map_check executes the proposer's prior mean decoded
+  (planner.proposal_temperature=0), the proposer alone without the noise of one prior sample.
+  Event recall and precision are pooled over the
   held-out risky episodes with a collision (any_collision: vehicle or static), scored at every step
   of the horizon; the target is a recall of at least 0.8. recall_k<k> and precision_k<k> are the
   same at 0.5 among the steps k ahead in the rollout only: a pooled recall can come from a model
@@ -48,3 +52,11 @@ claims:
     metric: Collision
     better: rawmpc_map_check
     than: [proposer_alone_map_check]
+  - claim: "Map-checked, 5 proposals + 5 random candidates collide less than 10 random candidates"
+    metric: Collision
+    better: rawmpc_half_random_map_check
+    than: [random_candidates_map_check]
+  - claim: "Map-checked, 5 proposals + 5 random candidates collide less than the proposer alone"
+    metric: Collision
+    better: rawmpc_half_random_map_check
+    than: [proposer_alone_map_check, proposer_mean_map_check]

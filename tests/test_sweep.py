@@ -348,7 +348,10 @@ def test_smoke_quality_check_compares_every_candidate_source_on_one_training(tmp
     run_sweep(tmp_path, "ablation=quality", *shrink)  # joblib: two rows train at once
     table = pd.read_csv(tmp_path / "reports" / "quality.csv")
     plain = {"rawmpc", "random_candidates", "proposer_alone"}
-    checked = {f"{row}_map_check" for row in plain}
+    checked = {
+        f"{row}_map_check"
+        for row in plain | {"rawmpc_mixed", "rawmpc_half_random", "proposer_mean"}
+    }
     assert set(table.row) == plain | checked | {"rawmpc_mixed"}
     collision = table[table.metric == "Collision"]
     assert ((collision["mean"] >= 0) & (collision["mean"] <= 100)).all()
@@ -356,12 +359,12 @@ def test_smoke_quality_check_compares_every_candidate_source_on_one_training(tmp
     stages = sorted(
         p.parent.parent.name for p in Path(os.environ["RAWMPC_CACHE"]).glob("*/*/done.json")
     )
-    # One world model for all seven rows; one proposer for the plain rows, one for the checked.
+    # One world model for all ten rows; one proposer for the plain rows, one for the checked.
     assert stages == ["proposer_stage", "proposer_stage", "world_model_stage"], stages
     per_km = table[table.metric == "CollisionPerKm"]
-    assert len(per_km) == 7 and (per_km["mean"] >= 0).all()  # every row drove some metres
+    assert len(per_km) == 10 and (per_km["mean"] >= 0).all()  # every row drove some metres
     text = (tmp_path / "reports" / "quality.md").read_text()
-    assert "not a paper table" in text and text.count("- **") == 6  # all six claims judged
+    assert "not a paper table" in text and text.count("- **") == 8  # all eight claims judged
 
 
 @pytest.mark.slow
