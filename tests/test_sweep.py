@@ -348,11 +348,13 @@ def test_smoke_quality_check_compares_every_candidate_source_on_one_training(tmp
     run_sweep(tmp_path, "ablation=quality", *shrink)  # joblib: two rows train at once
     table = pd.read_csv(tmp_path / "reports" / "quality.csv")
     plain = {"rawmpc", "random_candidates", "proposer_alone"}
-    checked = {
-        f"{row}_map_check"
-        for row in plain | {"rawmpc_mixed", "rawmpc_half_random", "proposer_mean"}
+    checked = {f"{row}_map_check" for row in plain}
+    checked_only = {
+        "rawmpc_mixed_map_check",
+        "rawmpc_half_random_map_check",
+        "proposer_mean_map_check",
     }
-    assert set(table.row) == plain | checked | {"rawmpc_mixed"}
+    assert set(table.row) == plain | checked | checked_only | {"rawmpc_mixed"}
     collision = table[table.metric == "Collision"]
     assert ((collision["mean"] >= 0) & (collision["mean"] <= 100)).all()
     assert (table[table.metric == "Collision"]["n"] == 2).all()  # highway + construction zone
