@@ -12,10 +12,10 @@
 # The *_map_check rows (ours) are the first three again with
 # planner.map_check=true: the predicted paths checked against the current frame's road and
 # barriers, in the selection and in the proposer's labels (the proposer distils again, once per
-# seed, shared by every checked row that uses it; the world model is the same). Three more checked rows
-# (ours): the proposals with 10 random candidates beside them, 5 proposals with 5 random
-# candidates (the same N = 10 as the other rows), and the proposer alone executing its prior's
-# mean (planner.proposal_temperature=0; one candidate, so the world model rolls out one).
+# seed, shared by every checked row that uses it; the world model is the same). Three more
+# checked rows (ours): the proposals with 10 random candidates beside them, 5 proposals with 5
+# random candidates (the same N = 10 as the other rows), and the proposer alone executing its
+# prior's mean (planner.proposal_temperature=0; one candidate, so the world model rolls out one).
 ablation:
   name: quality
   table: null
