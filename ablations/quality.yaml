@@ -20,6 +20,10 @@ notes: >-
   among 5 proposals and 5 random smooth candidates, the same N = 10 as rawmpc and
   random_candidates; proposer_mean_map_check executes the proposer's prior mean decoded
   (planner.proposal_temperature=0), the proposer alone without the noise of one prior sample.
+  The *_traffic_check rows (ours) are the three rows with both checks, planner.map_check=true and
+  planner.vehicle_check=true: each predicted path is also checked against the current frame's
+  vehicles, each moved on at the velocity its frame shows, and the predicted vehicle-collision
+  risk is raised where the path meets one; the proposer's labels are ranked by that cost too.
   Event recall and precision are pooled over the
   held-out risky episodes with a collision (any_collision: vehicle or static), scored at every step
   of the horizon; the target is a recall of at least 0.8. recall_k<k> and precision_k<k> are the
@@ -60,3 +64,11 @@ claims:
     metric: Collision
     better: rawmpc_half_random_map_check
     than: [proposer_alone_map_check, proposer_mean_map_check]
+  - claim: "Map- and traffic-checked, RaWMPC collides less than the same predictive control over random candidates"
+    metric: Collision
+    better: rawmpc_traffic_check
+    than: [random_candidates_traffic_check]
+  - claim: "Map- and traffic-checked, RaWMPC collides less than the proposer alone"
+    metric: Collision
+    better: rawmpc_traffic_check
+    than: [proposer_alone_traffic_check]

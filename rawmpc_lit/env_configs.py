@@ -7,6 +7,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from rawmpc_lit.env.driving import DrivingScenario
 from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.paths import CONFIG_DIR
 
@@ -33,6 +34,15 @@ def extra_scenarios(cfg: DictConfig) -> list[tuple[str, dict[str, Any]]]:
     sensor = OmegaConf.select(cfg, "env.config.observation")
     nodes = [env_node(name, cfg.env.weather, sensor) for name in cfg.train.extra_scenarios]
     return [(node["id"], node["config"]) for node in nodes]
+
+
+def step_seconds(cfg: DictConfig) -> float:
+    """The time between two policy steps of ``cfg.env`` [s] (its ``policy_frequency``, else the
+    scenarios' default)."""
+    frequency = OmegaConf.select(cfg, "env.config.policy_frequency")
+    if frequency is None:
+        frequency = DrivingScenario.default_config()["policy_frequency"]
+    return 1.0 / frequency
 
 
 def sensor(cfg: DictConfig) -> RasterSpec:

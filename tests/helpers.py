@@ -29,6 +29,16 @@ BEV_SHAPE = DEFAULT_SENSOR.shape
 """``(C, H, W)`` of a scenario's BEV frame by default (its velocity channels included)."""
 
 
+def straight_path(
+    forward_step: float, right_step: float, steps: int = 6
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Predicted poses of straight steps from the origin: displacements ``(1, 1, H, 2)``
+    (``forward_step``, ``right_step`` metres a step) and zero heading changes ``(1, 1, H)``."""
+    k = torch.arange(1, steps + 1, dtype=torch.float32)
+    displacement = torch.stack([forward_step * k, right_step * k], dim=-1)[None, None]
+    return displacement, torch.zeros(1, 1, steps)
+
+
 def crash_env(gap: float = 25.0, lead_speed: float = 10.0):
     """Highway, no traffic but one slow car ``gap`` metres ahead in the ego's lane."""
     env = make_env("rawmpc/highway-v0", {"vehicles_count": 0, "expert_in_info": True})

@@ -37,6 +37,7 @@ def test_bench_plan_quick_json(capsys) -> None:
     for key in (
         "decision_ms",
         "map_check_ratio",
+        "vehicle_check_ratio",
         "oracle_decision_ms",
         "speedup",
         "model_gflops",

@@ -8,14 +8,15 @@ import math
 
 import numpy as np
 import torch
-from helpers import BEV_SHAPE, preset
+from helpers import BEV_SHAPE, preset, straight_path
 
 from rawmpc_lit.env import make_env
 from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.env.raster import BEV_CHANNELS, DEFAULT_SENSOR, RasterSpec
 from rawmpc_lit.models.world_model import WorldModel
+from rawmpc_lit.planning.checked import CheckedPredictor
 from rawmpc_lit.planning.map_check import (
-    MapCheckedPredictor,
+    StaticMapCheck,
     footprint_points,
     interpolate_poses,
     map_events,
@@ -36,13 +37,6 @@ def drawn_map() -> torch.Tensor:
     bev[0, BEV_CHANNELS.index("road")] = (r.abs() < 8.0).float()
     bev[0, BEV_CHANNELS.index("obstacles")] = ((f > 20.0) & (f < 22.0) & (r.abs() < 1.0)).float()
     return bev
-
-
-def path(forward_step: float, right_step: float, steps: int = 6) -> tuple[torch.Tensor, ...]:
-    """Straight steps from the origin: displacements ``(1, 1, H, 2)``, zero heading changes."""
-    k = torch.arange(1, steps + 1, dtype=torch.float32)
-    displacement = torch.stack([forward_step * k, right_step * k], dim=-1)[None, None]
-    return displacement, torch.zeros(1, 1, steps)
 
 
 def test_footprint_points_turn_with_the_heading() -> None:
@@ -70,25 +64,27 @@ def test_poses_between_steps_are_interpolated_from_the_origin() -> None:
 
 
 def test_a_path_into_the_barrier_is_flagged_from_the_step_it_reaches_it() -> None:
-    static, off_road = map_events(drawn_map(), *path(5.0, 0.0), SPEC)
+    static, off_road = map_events(drawn_map(), *straight_path(5.0, 0.0), SPEC)
     # The front (2.5 m ahead of the centre) reaches 20 m at the 4th step (centre at 20 m); the
     # poses up to the 3rd step (centre at 15 m) end 2.5 m short.
     assert static[0, 0, :3].max() == 0.0
     assert static[0, 0, 3:5].min() == 1.0
     assert off_road.max() == 0.0
-    beside, _ = map_events(drawn_map(), *path(5.0, 0.0 + 3.0 / 6), SPEC)  # drifts 3 m right
+    beside, _ = map_events(drawn_map(), *straight_path(5.0, 0.5), SPEC)  # drifts 3 m right
     assert beside[0, 0, 3:5].max() < 1.0
 
 
 def test_a_step_that_jumps_over_the_barrier_is_still_flagged() -> None:
     # 15 m steps: the poses of steps 1 and 2 (centres at 15 and 30 m) both clear the barrier,
     # the poses between them do not.
-    static, _ = map_events(drawn_map(), *path(15.0, 0.0, steps=2), SPEC)
+    static, _ = map_events(drawn_map(), *straight_path(15.0, 0.0, steps=2), SPEC)
     assert static[0, 0].tolist() == [0.0, 1.0]
 
 
 def test_leaving_the_road_is_flagged_where_the_centre_leaves_it() -> None:
-    _, off_road = map_events(drawn_map(), *path(0.0, 3.0, steps=4), SPEC)  # 3 m right a step
+    _, off_road = map_events(
+        drawn_map(), *straight_path(0.0, 3.0, steps=4), SPEC
+    )  # 3 m right a step
     # Centres at 3 and 6 m are on the road (edge at 8 m), at 9 and 12 m off it.
     assert off_road[0, 0].tolist() == [0.0, 0.0, 1.0, 1.0]
 
@@ -96,7 +92,7 @@ def test_leaving_the_road_is_flagged_where_the_centre_leaves_it() -> None:
 def test_a_path_out_of_view_adds_nothing() -> None:
     bev = drawn_map()
     bev[0, BEV_CHANNELS.index("road")] = 0.0  # no road in view at all
-    static, off_road = map_events(bev, *path(50.0, 0.0, steps=3), SPEC)  # 50 m and beyond
+    static, off_road = map_events(bev, *straight_path(50.0, 0.0, steps=3), SPEC)  # 50 m and beyond
     assert off_road[0, 0, 0] == 1.0  # the poses between the origin and 50 m are in view
     assert off_road[0, 0, 1:].max() == 0.0 and static[0, 0, 1:].max() == 0.0
 
@@ -149,7 +145,7 @@ def test_the_checked_predictor_only_raises_the_two_static_events() -> None:
     torch.manual_seed(0)
     model = WorldModel(preset("smoke")).eval()
     inner = LearnedPredictor(model)
-    checked = MapCheckedPredictor(inner, DEFAULT_SENSOR)
+    checked = CheckedPredictor(inner, [StaticMapCheck(DEFAULT_SENSOR)])
     h = model.cfg.history
     history = History(torch.rand(2, h, *BEV_SHAPE), torch.randn(2, h, 7), torch.rand(2, h - 1, 3))
     history.bev[:, -1, BEV_CHANNELS.index("road")] = 0.0  # nothing of the view is road

@@ -22,9 +22,11 @@ from rawmpc_lit.lit.proposer_data import (
 from rawmpc_lit.lit.proposer_module import ProposerModule
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.models.world_model import WorldModel
+from rawmpc_lit.planning.checked import CheckedPredictor
 from rawmpc_lit.planning.cost import risk_aware_cost
-from rawmpc_lit.planning.map_check import MapCheckedPredictor
+from rawmpc_lit.planning.map_check import StaticMapCheck
 from rawmpc_lit.planning.predictors import History, LearnedPredictor
+from rawmpc_lit.planning.vehicle_check import VehicleCheck
 
 WEIGHTS = DEFAULT_EVENT_WEIGHTS
 
@@ -56,19 +58,26 @@ def buffer(episodes: int = 3, length: int = 12) -> ReplayBuffer:
     return out
 
 
-@pytest.mark.parametrize("map_check", [None, DEFAULT_SENSOR], ids=["plain", "map_check"])
-def test_pseudo_labels_are_the_cheapest_and_the_costliest_candidates(map_check) -> None:
-    """Ranked by the cost the agent plans with, the map check's included where it is on."""
+CHECKS = {
+    "plain": (),
+    "map_check": (StaticMapCheck(DEFAULT_SENSOR),),
+    "both_checks": (StaticMapCheck(DEFAULT_SENSOR), VehicleCheck(DEFAULT_SENSOR, 0.5)),
+}
+
+
+@pytest.mark.parametrize("checks", CHECKS.values(), ids=CHECKS.keys())
+def test_pseudo_labels_are_the_cheapest_and_the_costliest_candidates(checks) -> None:
+    """Ranked by the cost the agent plans with, the path checks included where they are on."""
     model, h = world_model(), 5
     torch.manual_seed(1)
     history = History(torch.rand(2, h, *BEV_SHAPE), torch.randn(2, h, 7), torch.rand(2, h - 1, 3))
     candidates = torch.rand(2, 12, 3, 3)
     positives, negatives = pseudo_labels(
-        model, WEIGHTS, history, candidates, negatives=4, map_check=map_check, positives=3
+        model, WEIGHTS, history, candidates, negatives=4, checks=checks, positives=3
     )
     predictor = LearnedPredictor(model)
-    if map_check is not None:
-        predictor = MapCheckedPredictor(predictor, map_check)
+    if checks:
+        predictor = CheckedPredictor(predictor, checks)
     prediction = predictor.predict_candidates(history, candidates)
     costs = risk_aware_cost(
         predictor.goal(history), prediction.displacement, prediction.events, WEIGHTS
@@ -79,10 +88,10 @@ def test_pseudo_labels_are_the_cheapest_and_the_costliest_candidates(map_check) 
         chosen = {int((candidates[b] == n).all(dim=(1, 2)).nonzero()) for n in negatives[b]}
         assert chosen == worst
     assert not positives.is_inference() and not negatives.is_inference()
-    single, _ = pseudo_labels(model, WEIGHTS, history, candidates, 4, map_check)
+    single, _ = pseudo_labels(model, WEIGHTS, history, candidates, 4, checks)
     torch.testing.assert_close(single, positives[:, :1])  # the paper's: A+ alone
     with pytest.raises(ValueError, match="positives"):
-        pseudo_labels(model, WEIGHTS, history, candidates, 4, map_check, positives=9)
+        pseudo_labels(model, WEIGHTS, history, candidates, 4, checks, positives=9)
 
 
 def test_labelled_states_shapes_and_expert_positives_are_the_executed_actions() -> None:

@@ -348,7 +348,7 @@ def test_smoke_quality_check_compares_every_candidate_source_on_one_training(tmp
     run_sweep(tmp_path, "ablation=quality", *shrink)  # joblib: two rows train at once
     table = pd.read_csv(tmp_path / "reports" / "quality.csv")
     plain = {"rawmpc", "random_candidates", "proposer_alone"}
-    checked = {f"{row}_map_check" for row in plain}
+    checked = {f"{row}_{check}" for row in plain for check in ("map_check", "traffic_check")}
     checked_only = {
         "rawmpc_mixed_map_check",
         "rawmpc_half_random_map_check",
@@ -361,12 +361,13 @@ def test_smoke_quality_check_compares_every_candidate_source_on_one_training(tmp
     stages = sorted(
         p.parent.parent.name for p in Path(os.environ["RAWMPC_CACHE"]).glob("*/*/done.json")
     )
-    # One world model for all ten rows; one proposer for the plain rows, one for the checked.
-    assert stages == ["proposer_stage", "proposer_stage", "world_model_stage"], stages
+    # One world model for all 13 rows; one proposer for the plain rows, one for the map-checked
+    # and one for the map- and traffic-checked.
+    assert stages == ["proposer_stage"] * 3 + ["world_model_stage"], stages
     per_km = table[table.metric == "CollisionPerKm"]
-    assert len(per_km) == 10 and (per_km["mean"] >= 0).all()  # every row drove some metres
+    assert len(per_km) == 13 and (per_km["mean"] >= 0).all()  # every row drove some metres
     text = (tmp_path / "reports" / "quality.md").read_text()
-    assert "not a paper table" in text and text.count("- **") == 8  # all eight claims judged
+    assert "not a paper table" in text and text.count("- **") == 10  # all ten claims judged
 
 
 @pytest.mark.slow

@@ -23,7 +23,9 @@ from rawmpc_lit.env_configs import extra_scenarios
 from rawmpc_lit.eval import selection
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
-from rawmpc_lit.planning.map_check import MapCheckedPredictor
+from rawmpc_lit.planning.checked import CheckedPredictor
+from rawmpc_lit.planning.map_check import StaticMapCheck
+from rawmpc_lit.planning.vehicle_check import VehicleCheck
 from rawmpc_lit.stages.world_model import data_module, world_model_module
 from rawmpc_lit.train import run, set_threads, stage_dirs
 
@@ -68,15 +70,15 @@ def test_smoke_training_leaves_checkpoints_that_load_and_drive(tmp_path) -> None
     mixed = rawmpc_agent(run_dir, random_candidates=4)  # 4 random smooth ones after the 10
     assert len(drive(mixed)) >= 3 and mixed.last_plan.candidates.shape[1] == 14
     assert len(drive(rawmpc_agent(run_dir, proposal_temperature=3.0))) >= 3
-    checked = rawmpc_agent(run_dir, map_check=True)
-    assert isinstance(checked.controller.predictor, MapCheckedPredictor)
-    assert checked.controller.predictor.spec == RasterSpec.from_config(
-        OmegaConf.load(run_dir / "config.yaml").env.config.observation
-    )
+    checked = rawmpc_agent(run_dir, map_check=True, vehicle_check=True)
+    static, vehicles = checked.controller.predictor.checks
+    assert isinstance(static, StaticMapCheck) and isinstance(vehicles, VehicleCheck)
+    sensor = RasterSpec.from_config(OmegaConf.load(run_dir / "config.yaml").env.config.observation)
+    assert static.spec == vehicles.spec == sensor and vehicles.step_seconds == 0.5  # 2 Hz
     assert len(drive(checked)) >= 3
-    checked_random = random_candidate_agent(run_dir, map_check=True)
-    assert isinstance(checked_random.controller.predictor, MapCheckedPredictor)
-    assert not isinstance(agent.controller.predictor, MapCheckedPredictor)  # the paper's default
+    checked_random = random_candidate_agent(run_dir, vehicle_check=True)
+    assert [type(c) for c in checked_random.controller.predictor.checks] == [VehicleCheck]
+    assert not isinstance(agent.controller.predictor, CheckedPredictor)  # the paper's default
     with pytest.raises(ValueError, match="random_candidates must be >= 0"):
         rawmpc_agent(run_dir, random_candidates=-1)
     # The selection check reads a trained run: steps 0 and 2 of one route, as JSON.
@@ -184,6 +186,9 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     checked = dirs("planner.map_check=true")  # the proposer's labels follow the planner's cost
     assert checked["world_model_stage"] == base["world_model_stage"]
     assert checked["proposer_stage"] != base["proposer_stage"]
+    traffic = dirs("planner.vehicle_check=true")
+    assert traffic["world_model_stage"] == base["world_model_stage"]
+    assert traffic["proposer_stage"] not in (base["proposer_stage"], checked["proposer_stage"])
     horizon = dirs("planner.horizon=5")  # the world model trains on H-step windows
     assert horizon["world_model_stage"] != base["world_model_stage"]
     assert dirs("agent=mbrl")["world_model_stage"] == base["world_model_stage"]

@@ -5,6 +5,7 @@ random_candidates: 0    # K random smooth candidates beside the N proposals (our
 proposal_temperature: 1.0  # scales the prior's std the proposals are drawn with (ours; 1: the paper's; 0: the prior's mean)
 action_selection: true  # false: execute the proposal directly (Table 4, last row)
 map_check: false        # ours (false: the paper's): raise the predicted static-collision and off-road risk to what the current frame's map shows of each predicted path
+vehicle_check: false    # ours (false: the paper's): raise the predicted vehicle-collision risk where the path meets the current frame's vehicles moved on at their velocity
 event_weights:          # lambda_j (paper: off-road 10, rule 15, collisions 30; planner=highway_scale: x 3)
   collision_vehicle: 30.0
   collision_static: 30.0

@@ -14,18 +14,20 @@ from rawmpc_lit.agents.rawmpc import (
     proposer_proposals,
     random_proposals,
 )
-from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.lit.proposer_module import ProposerModule
 from rawmpc_lit.lit.world_model_module import WorldModelModule
 from rawmpc_lit.models.world_model import WorldModel
+from rawmpc_lit.planning.checked import PathCheck, path_checks
 
 
-def _parts(run_dir: Path, overrides: dict) -> tuple[dict, WorldModel, RasterSpec]:
-    """The run's planner config (with ``overrides``), its trained world model and its sensor."""
+def _parts(run_dir: Path, overrides: dict) -> tuple[dict, WorldModel, list[PathCheck]]:
+    """The run's planner config (with ``overrides``), its trained world model and the checks of
+    the predicted paths that config asks for (``planning.checked.path_checks``)."""
     cfg = OmegaConf.load(Path(run_dir) / "config.yaml")
     planner = {**OmegaConf.to_container(cfg.planner, resolve=True), **overrides}
     world_model = WorldModelModule.load_from_checkpoint(Path(run_dir) / "world_model.ckpt").model
-    return planner, world_model.eval(), env_configs.sensor(cfg)
+    checks = path_checks(planner, env_configs.sensor(cfg), env_configs.step_seconds(cfg))
+    return planner, world_model.eval(), checks
 
 
 def _agent(
@@ -33,10 +35,8 @@ def _agent(
     proposals: Proposals,
     p: dict,
     replan_every: int,
-    sensor: RasterSpec,
+    checks: list[PathCheck],
 ) -> PlanningAgent:
-    """``p["map_check"]`` (ours; absent from a run config from before it): check the predicted
-    paths against the map of the ``sensor``'s frames (``planning.map_check``)."""
     return PlanningAgent(
         world_model,
         proposals,
@@ -45,7 +45,7 @@ def _agent(
         p["num_candidates"],
         p["action_selection"],
         replan_every,
-        map_check=sensor if p.get("map_check", False) else None,
+        checks=checks,
     )
 
 
@@ -55,7 +55,7 @@ def rawmpc_agent(run_dir: Path, replan_every: int = 1, seed: int = 0, **planner)
     (ours, not the paper's), K random smooth candidates join the N proposals, after them;
     ``proposal_temperature`` (ours; 1: the paper's) scales the prior's standard deviation the
     proposals are drawn with. A run config from before these options has neither."""
-    p, world_model, sensor = _parts(run_dir, planner)
+    p, world_model, checks = _parts(run_dir, planner)
     proposer = ProposerModule.load_from_checkpoint(
         Path(run_dir) / "proposer.ckpt", world_model=world_model
     ).proposer
@@ -71,7 +71,7 @@ def rawmpc_agent(run_dir: Path, replan_every: int = 1, seed: int = 0, **planner)
         proposals,
         {**p, "num_candidates": p["num_candidates"] + extra},
         replan_every,
-        sensor,
+        checks,
     )
 
 
@@ -79,13 +79,13 @@ def random_candidate_agent(
     run_dir: Path, replan_every: int = 1, seed: int = 0, **planner
 ) -> PlanningAgent:
     """The same predictive control over random smooth candidates (no proposer)."""
-    p, world_model, sensor = _parts(run_dir, planner)
+    p, world_model, checks = _parts(run_dir, planner)
     return _agent(
         world_model,
         random_proposals(p["num_candidates"], p["horizon"], seed),
         p,
         replan_every,
-        sensor,
+        checks,
     )
 
 

@@ -8,19 +8,18 @@ first ``replan_every`` actions of the chosen sequence are executed before planni
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 import torch
 
 from rawmpc_lit.agents.history import HistoryTracker
-from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.models.proposer import ActionProposer
 from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.candidates import CandidateSampler
+from rawmpc_lit.planning.checked import PathCheck, world_model_predictor
 from rawmpc_lit.planning.controller import Plan, PredictiveController
-from rawmpc_lit.planning.map_check import world_model_predictor
 from rawmpc_lit.planning.predictors import History
 
 Proposals = Callable[[dict[str, np.ndarray]], torch.Tensor]
@@ -28,9 +27,9 @@ Proposals = Callable[[dict[str, np.ndarray]], torch.Tensor]
 
 
 class PlanningAgent:
-    """Predictive control over the candidates ``proposals`` makes (one env). With ``map_check``
-    (the sensor's raster; ours), the world model's static-collision and off-road predictions are
-    raised to what the current frame's map shows of each predicted path (``planning.map_check``)."""
+    """Predictive control over the candidates ``proposals`` makes (one env). With ``checks``
+    (ours), the world model's event predictions are raised to what the current frame shows of
+    each predicted path (``planning.checked``: the map, the vehicles)."""
 
     env_config: Mapping[str, Any] = {}
 
@@ -43,12 +42,12 @@ class PlanningAgent:
         num_candidates: int,
         action_selection: bool = True,
         replan_every: int = 1,
-        map_check: RasterSpec | None = None,
+        checks: Sequence[PathCheck] = (),
     ) -> None:
         if not 1 <= replan_every <= horizon:
             raise ValueError(f"replan_every must be in [1, horizon={horizon}], got {replan_every}")
         self.controller = PredictiveController(
-            world_model_predictor(world_model, map_check),
+            world_model_predictor(world_model, checks),
             weights,
             action_selection,
             horizon,

@@ -1,8 +1,9 @@
 """Planning benchmark: one predictive-control decision with the world model and with the oracle.
 
 ``decision_ms``: median wall time of a decision (N candidates, horizon H) with the ``laptop``
-world model on the CPU; ``map_check_ratio``: the same decision under ``planner.map_check`` over
-the plain one (same model and state, timed alternately); ``oracle_decision_ms``: the same decision
+world model on the CPU; ``map_check_ratio`` and ``vehicle_check_ratio``: the same decision under
+``planner.map_check`` or ``planner.vehicle_check`` over the plain one (same model and state,
+timed alternately); ``oracle_decision_ms``: the same decision
 by simulator copies, same state;
 ``model_gflops``: analytic FLOPs of a decision over its time; ``matmul_gflops``: a large fp32
 matrix product on the same threads; ``efficiency`` = their ratio, at ``paper`` size.
@@ -24,11 +25,14 @@ from rawmpc_lit.models import WorldModel
 from rawmpc_lit.models.config import scale_preset
 from rawmpc_lit.models.flops import decision_flops
 from rawmpc_lit.planning import History, LearnedPredictor, OraclePredictor, PredictiveController
-from rawmpc_lit.planning.map_check import MapCheckedPredictor
+from rawmpc_lit.planning.checked import CheckedPredictor
+from rawmpc_lit.planning.map_check import StaticMapCheck
+from rawmpc_lit.planning.vehicle_check import VehicleCheck
 
 UNITS = {
     "decision_ms": "ms (median, target <= 30)",
     "map_check_ratio": "x the plain decision (median ratio, same process)",
+    "vehicle_check_ratio": "x the plain decision (median ratio, same process)",
     "oracle_decision_ms": "ms (median)",
     "speedup": "x (target >= 50)",
     "laptop_gflops": "GFLOP/s achieved (laptop)",
@@ -67,6 +71,19 @@ def time_decisions(controller: PredictiveController, context, plans: torch.Tenso
     return statistics.median(samples)
 
 
+def check_ratio(
+    plain: PredictiveController, checked, context, plans: torch.Tensor, repeats: int
+) -> float:
+    """Median time of a decision with the ``checked`` predictor over the ``plain`` one's, the two
+    timed alternately."""
+    controller = PredictiveController(checked, DEFAULT_EVENT_WEIGHTS)
+    ratios = [
+        time_decisions(controller, context, plans, 3) / time_decisions(plain, context, plans, 3)
+        for _ in range(max(1, repeats // 6))
+    ]
+    return statistics.median(ratios)
+
+
 def matmul_gflops(size: int = 1024, repeats: int = 20) -> float:
     a, b = torch.randn(size, size), torch.randn(size, size)
     a @ b
@@ -86,13 +103,16 @@ def run(quick: bool = False) -> dict[str, Any]:
     predictor = LearnedPredictor(WorldModel(laptop))
     learned = PredictiveController(predictor, DEFAULT_EVENT_WEIGHTS)
     sensor = RasterSpec.from_config(env.unwrapped.config["observation"])
-    checked = PredictiveController(MapCheckedPredictor(predictor, sensor), DEFAULT_EVENT_WEIGHTS)
+    step_seconds = 1.0 / env.unwrapped.config["policy_frequency"]
     oracle = PredictiveController(OraclePredictor(), DEFAULT_EVENT_WEIGHTS)
     decision = time_decisions(learned, history, plans, repeats)
-    ratios = [
-        time_decisions(checked, history, plans, 3) / time_decisions(learned, history, plans, 3)
-        for _ in range(max(1, repeats // 6))
-    ]
+    ratios = {
+        name: check_ratio(learned, CheckedPredictor(predictor, [check]), history, plans, repeats)
+        for name, check in (
+            ("map_check_ratio", StaticMapCheck(sensor)),
+            ("vehicle_check_ratio", VehicleCheck(sensor, step_seconds)),
+        )
+    }
     oracle_decision = time_decisions(oracle, env, plans, oracle_repeats)
 
     paper = scale_preset("paper")
@@ -105,7 +125,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     reference = matmul_gflops()
     return {
         "decision_ms": 1e3 * decision,
-        "map_check_ratio": statistics.median(ratios),
+        **ratios,
         "oracle_decision_ms": 1e3 * oracle_decision,
         "speedup": oracle_decision / decision,
         "laptop_gflops": decision_flops(laptop, CANDIDATES, HORIZON) / decision / 1e9,

@@ -20,7 +20,7 @@ replay buffer, which the stage keeps beside them, instead of copying its frame.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
 import lightning as L
@@ -29,12 +29,11 @@ import torch
 from torch.utils.data import DataLoader, IterableDataset
 from tqdm.auto import tqdm
 
-from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.candidates import CandidateSampler
+from rawmpc_lit.planning.checked import PathCheck, world_model_predictor
 from rawmpc_lit.planning.cost import risk_aware_cost
-from rawmpc_lit.planning.map_check import world_model_predictor
 from rawmpc_lit.planning.predictors import History
 
 SUPERVISIONS = ("pos_neg", "positive_only", "expert")
@@ -48,19 +47,19 @@ def pseudo_labels(
     history: History,
     candidates: torch.Tensor,
     negatives: int,
-    map_check: RasterSpec | None = None,
+    checks: Sequence[PathCheck] = (),
     positives: int = 1,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The ``positives`` cheapest ``(B, K+, H, 3)``, cheapest first (``A+`` first), and the
     ``negatives`` costliest ``(B, K, H, 3)`` of ``candidates`` ``(B, N, H, 3)``, ranked by the
     frozen world model's risk-aware cost from ``history``: the same cost the agent plans with,
-    under ``map_check`` (``planning.map_check``) too."""
+    its ``checks`` (``planning.checked``) included."""
     if positives < 1 or negatives < 0 or positives + negatives > candidates.shape[1]:
         raise ValueError(
             f"need positives >= 1, negatives >= 0 and positives + negatives <= num_samples, "
             f"got {positives}, {negatives} and {candidates.shape[1]}"
         )
-    predictor = world_model_predictor(world_model, map_check)
+    predictor = world_model_predictor(world_model, checks)
     prediction = predictor.predict_candidates(history, candidates)
     costs = risk_aware_cost(
         predictor.goal(history), prediction.displacement, prediction.events, weights
@@ -82,7 +81,7 @@ def label_states(
     seed: int = 0,
     progress: bool = True,
     device: torch.device | str = "cpu",
-    map_check: RasterSpec | None = None,
+    checks: Sequence[PathCheck] = (),
     positives: int = 1,
 ) -> dict[str, torch.Tensor]:
     """``states`` states drawn uniformly from ``buffer`` (every frame, its history padded as the
@@ -122,7 +121,7 @@ def label_states(
                 history,
                 torch.from_numpy(candidates).to(device),
                 negatives,
-                map_check,
+                checks,
                 positives,
             )
             positive = positive.cpu()
@@ -192,7 +191,7 @@ class ProposerDataModule(L.LightningDataModule):
         seed: int = 0,
         labels_path: Path | None = None,
         val_share: float = 0.1,
-        map_check: RasterSpec | None = None,
+        checks: Sequence[PathCheck] = (),
         positives: int = 1,
     ) -> None:
         super().__init__()
@@ -201,7 +200,7 @@ class ProposerDataModule(L.LightningDataModule):
         self.world_model, self.weights, self.buffer = world_model, dict(weights), buffer
         self.horizon, self.states, self.steps, self.batch_size = horizon, states, steps, batch_size
         self.supervision, self.num_samples, self.negatives = supervision, num_samples, negatives
-        self.seed, self.labels_path, self.map_check = seed, labels_path, map_check
+        self.seed, self.labels_path, self.checks = seed, labels_path, tuple(checks)
         self.positives = positives
         self.validation = min(states - 1, max(1, round(val_share * states)))
         self.labels: dict[str, torch.Tensor] | None = None
@@ -234,7 +233,7 @@ class ProposerDataModule(L.LightningDataModule):
             self.negatives,
             self.seed,
             device=device,
-            map_check=self.map_check,
+            checks=self.checks,
             positives=self.positives,
         )
 

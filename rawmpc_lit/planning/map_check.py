@@ -1,7 +1,7 @@
 """The static-map check of a predicted ego path (ours, not the paper's; ``planner.map_check``).
 
 The road and the static obstacles (barriers) do not move: the current frame shows where they will
-be for as far as it reaches. ``MapCheckedPredictor`` lays the ego footprint, at each pose the
+be for as far as it reaches. ``StaticMapCheck`` lays the ego footprint, at each pose the
 world model predicts (displacement and heading change), onto the current BEV's ``road`` and
 ``obstacles`` layers, and raises the predicted ``off_road`` and ``collision_static`` probabilities
 to what the map shows: ``E_kj <- max(E_kj, M_kj)``, with ``M`` the obstacle cover under the
@@ -16,10 +16,9 @@ import torch
 import torch.nn.functional as F
 from highway_env.vehicle.kinematics import Vehicle
 
-from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.env.raster import BEV_CHANNELS, RasterSpec
-from rawmpc_lit.models.world_model import Prediction, WorldModel
-from rawmpc_lit.planning.predictors import History, LearnedPredictor
+from rawmpc_lit.models.world_model import Prediction
+from rawmpc_lit.planning.predictors import History
 
 EGO_LENGTH, EGO_WIDTH = Vehicle.LENGTH, Vehicle.WIDTH
 """The ego's footprint [m] (5 x 2)."""
@@ -102,47 +101,15 @@ def map_events(
     return static, off_road
 
 
-class MapCheckedPredictor:
-    """``LearnedPredictor``'s rollout with its ``collision_static`` and ``off_road`` raised to
-    what the current frame's static layers say of the predicted path (module docstring)."""
+class StaticMapCheck:
+    """What the current frame's static layers say of the predicted path: its
+    ``collision_static`` and ``off_road`` (module docstring; a ``PathCheck`` of ``checked``)."""
 
-    def __init__(self, inner: LearnedPredictor, spec: RasterSpec) -> None:
-        self.inner = inner
+    def __init__(self, spec: RasterSpec) -> None:
         self.spec = spec
 
-    @property
-    def model(self) -> WorldModel:
-        return self.inner.model
-
-    @property
-    def masks(self) -> bool:
-        """``LearnedPredictor.masks``: also decode the predicted segmentation (explanations)."""
-        return self.inner.masks
-
-    @masks.setter
-    def masks(self, value: bool) -> None:
-        self.inner.masks = value
-
-    def predict_candidates(self, context: History, candidates: torch.Tensor) -> Prediction:
-        prediction = self.inner.predict_candidates(context, candidates)
+    def __call__(self, context: History, prediction: Prediction) -> dict[str, torch.Tensor]:
         static, off_road = map_events(
             context.bev[:, -1], prediction.displacement, prediction.heading_change, self.spec
         )
-        events = prediction.events.clone()
-        for name, checked in (("collision_static", static), ("off_road", off_road)):
-            j = EVENT_TYPES.index(name)
-            events[..., j] = torch.maximum(events[..., j], checked.to(events.dtype))
-        prediction.events = events
-        return prediction
-
-    def goal(self, context: History) -> torch.Tensor:
-        return self.inner.goal(context)
-
-
-def world_model_predictor(
-    model: WorldModel, map_check: RasterSpec | None = None
-) -> LearnedPredictor | MapCheckedPredictor:
-    """The world model's predictor as the agent plans with it: checked against the map of
-    ``map_check``'s frames where that sensor is given (``planner.map_check``)."""
-    predictor = LearnedPredictor(model)
-    return predictor if map_check is None else MapCheckedPredictor(predictor, map_check)
+        return {"collision_static": static, "off_road": off_road}

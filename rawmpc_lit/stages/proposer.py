@@ -15,6 +15,7 @@ from rawmpc_lit.lit.proposer_data import ProposerDataModule
 from rawmpc_lit.lit.proposer_module import ProposerModule
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.lit.world_model_module import WorldModelModule
+from rawmpc_lit.planning.checked import path_checks
 from rawmpc_lit.stages import make_logger, stage
 
 
@@ -24,13 +25,14 @@ from rawmpc_lit.stages import make_logger, stage
     "planner.horizon",
     "planner.event_weights",
     "planner.map_check",
+    "planner.vehicle_check",
     "seed",
 )
 def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Self-evaluation distillation of the cVAE proposer from the frozen world model (Sec. 3.3):
     ``proposer.states`` buffer states labelled once, then ``proposer.steps`` optimisation steps
     over them. The labels rank the candidates by the cost the agent plans with
-    (``planner.map_check`` included)."""
+    (``planner.map_check`` and ``planner.vehicle_check`` included)."""
     p = cfg.proposer
     world_model = WorldModelModule.load_from_checkpoint(run_dir / "world_model.ckpt").model
     data = ProposerDataModule(
@@ -47,7 +49,7 @@ def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         seed=cfg.seed,
         labels_path=run_dir / "labels.pt",
         val_share=p.val_share,
-        map_check=env_configs.sensor(cfg) if cfg.planner.map_check else None,
+        checks=path_checks(cfg.planner, env_configs.sensor(cfg), env_configs.step_seconds(cfg)),
         positives=p.positives,
     )
     module = ProposerModule(

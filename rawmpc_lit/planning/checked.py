@@ -1,0 +1,84 @@
+"""The world model's rollout checked against the current frame (ours, not the paper's).
+
+A ``PathCheck`` reads the current frame and the predicted ego poses and says, per candidate and
+step, how likely some events are: ``StaticMapCheck`` (``planner.map_check``) the barriers and the
+road's edge, ``VehicleCheck`` (``planner.vehicle_check``) the vehicles in view moved on at their
+velocity. ``CheckedPredictor`` raises the model's event probabilities to what its checks find,
+``E_kj <- max(E_kj, M_kj)``; only the events change, so the cost is still Eq. 6.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, Protocol
+
+import torch
+
+from rawmpc_lit.env.events import EVENT_TYPES
+from rawmpc_lit.env.raster import RasterSpec
+from rawmpc_lit.models.world_model import Prediction, WorldModel
+from rawmpc_lit.planning.map_check import StaticMapCheck
+from rawmpc_lit.planning.predictors import History, LearnedPredictor
+from rawmpc_lit.planning.vehicle_check import VehicleCheck
+
+
+class PathCheck(Protocol):
+    def __call__(self, context: History, prediction: Prediction) -> dict[str, torch.Tensor]:
+        """Event name -> ``(B, N, H)`` probabilities in [0, 1] of the predicted poses."""
+        ...
+
+
+class CheckedPredictor:
+    """``LearnedPredictor``'s rollout with the events its ``checks`` cover raised to what they
+    find (module docstring)."""
+
+    def __init__(self, inner: LearnedPredictor, checks: Sequence[PathCheck]) -> None:
+        self.inner = inner
+        self.checks = tuple(checks)
+
+    @property
+    def model(self) -> WorldModel:
+        return self.inner.model
+
+    @property
+    def masks(self) -> bool:
+        """``LearnedPredictor.masks``: also decode the predicted segmentation (explanations)."""
+        return self.inner.masks
+
+    @masks.setter
+    def masks(self, value: bool) -> None:
+        self.inner.masks = value
+
+    def predict_candidates(self, context: History, candidates: torch.Tensor) -> Prediction:
+        prediction = self.inner.predict_candidates(context, candidates)
+        events = prediction.events.clone()
+        for check in self.checks:
+            for name, found in check(context, prediction).items():
+                j = EVENT_TYPES.index(name)
+                events[..., j] = torch.maximum(events[..., j], found.to(events.dtype))
+        prediction.events = events
+        return prediction
+
+    def goal(self, context: History) -> torch.Tensor:
+        return self.inner.goal(context)
+
+
+def path_checks(
+    planner: Mapping[str, Any], sensor: RasterSpec, step_seconds: float
+) -> list[PathCheck]:
+    """The checks a planner config asks for (``map_check``, ``vehicle_check``; absent from a run
+    config from before them, and off by default: the paper plans with the model alone)."""
+    checks: list[PathCheck] = []
+    if planner.get("map_check", False):
+        checks.append(StaticMapCheck(sensor))
+    if planner.get("vehicle_check", False):
+        checks.append(VehicleCheck(sensor, step_seconds))
+    return checks
+
+
+def world_model_predictor(
+    model: WorldModel, checks: Sequence[PathCheck] = ()
+) -> LearnedPredictor | CheckedPredictor:
+    """The world model's predictor as the agent plans with it: checked by ``checks``, if any."""
+    predictor = LearnedPredictor(model)
+    return CheckedPredictor(predictor, checks) if checks else predictor

@@ -1,0 +1,99 @@
+"""The constant-velocity traffic check of a predicted ego path (ours, not the paper's;
+``planner.vehicle_check``).
+
+The current frame shows the vehicles in view and, in its two velocity channels, how fast each
+moves relative to the ego (``raster``: ``(v - v_ego) @ R / VELOCITY_SCALE``, the ego's own
+velocity being its speed along its heading). ``vehicle_events`` moves every vehicle cell on at
+its vehicle's velocity and lays the ego footprint, at each pose the world model predicts, over
+them: ``collision_vehicle`` is 1 at a step where some cell lies under the footprint at that
+step's time, or between it and the previous step (poses and times interpolated as in
+``map_check``). A cell stands for a square of one ``resolution``, so the footprint is widened by
+half of one. This is what happens if everyone in view holds speed and heading; braking, turning
+and vehicles out of view are left to the world model.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from rawmpc_lit.env.raster import BEV_CHANNELS, VELOCITY_CHANNELS, VELOCITY_SCALE, RasterSpec
+from rawmpc_lit.models.world_model import Prediction
+from rawmpc_lit.planning.map_check import EGO_LENGTH, EGO_WIDTH, SUBSTEPS, interpolate_poses
+from rawmpc_lit.planning.predictors import History
+
+
+def vehicle_cells(
+    bev: torch.Tensor, ego_speed: torch.Tensor, spec: RasterSpec
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The vehicle cells of frames ``bev`` ``(B, C, rows, cols)``: their centres and absolute
+    velocities in the ego frame ``(B, M, 2)`` (forward, right), and which of the ``M`` slots hold
+    a cell ``(B, M)`` (``M``: the most cells of any frame)."""
+    b = bev.shape[0]
+    occupied = bev[:, BEV_CHANNELS.index("vehicles")].reshape(b, -1) > 0.5
+    m = int(occupied.sum(-1).max())
+    slots = torch.topk(occupied.to(torch.uint8), m, dim=-1).indices  # occupied cells first
+    held = occupied.gather(1, slots)
+    centres = torch.as_tensor(spec.cell_centres(), dtype=bev.dtype, device=bev.device)
+    position = centres.reshape(-1, 2)[slots]
+    channels = [spec.channels.index(name) for name in VELOCITY_CHANNELS]
+    relative = bev[:, channels].reshape(b, 2, -1).gather(2, slots[:, None].expand(b, 2, m))
+    velocity = relative.transpose(1, 2) * VELOCITY_SCALE
+    velocity[..., 0] += ego_speed[:, None]
+    return position, velocity, held
+
+
+def vehicle_events(
+    bev: torch.Tensor,
+    ego_speed: torch.Tensor,
+    displacement: torch.Tensor,
+    heading: torch.Tensor,
+    spec: RasterSpec,
+    step_seconds: float,
+    length: float = EGO_LENGTH,
+    width: float = EGO_WIDTH,
+) -> torch.Tensor:
+    """Whether the predicted poses ``(B, N, H, 2)``, ``(B, N, H)`` meet a vehicle of the current
+    frame ``bev`` moved on at constant velocity (module docstring): ``(B, N, H)`` in {0, 1}.
+    ``ego_speed`` ``(B,)`` [m/s]; ``step_seconds``: the time between two predicted steps."""
+    bev, ego_speed = bev.to(displacement.dtype), ego_speed.to(displacement.dtype)
+    position, velocity, held = vehicle_cells(bev, ego_speed, spec)
+    horizon = displacement.shape[-2]
+    poses, headings = interpolate_poses(displacement, heading)  # (B, N, H, S, 2), (B, N, H, S)
+    share = torch.arange(1, SUBSTEPS + 1, dtype=poses.dtype, device=poses.device) / SUBSTEPS
+    steps = torch.arange(horizon, dtype=poses.dtype, device=poses.device)
+    times = (steps[:, None] + share) * step_seconds  # (H, S)
+    moved = position[:, :, None, None] + velocity[:, :, None, None] * times[..., None]
+    offset = moved[:, None].movedim(2, -2) - poses[..., None, :]  # (B, N, H, S, M, 2)
+    c, s = torch.cos(headings)[..., None], torch.sin(headings)[..., None]
+    along = offset[..., 0] * c + offset[..., 1] * s
+    across = offset[..., 1] * c - offset[..., 0] * s
+    margin = spec.resolution / 2
+    under = (along.abs() <= length / 2 + margin) & (across.abs() <= width / 2 + margin)
+    under = under & held[:, None, None, None]
+    return under.any(dim=-1).any(dim=-1).to(displacement.dtype)
+
+
+class VehicleCheck:
+    """The traffic check as a ``PathCheck`` (``checked``): the predicted path's
+    ``collision_vehicle`` against the current frame's vehicles at constant velocity."""
+
+    def __init__(self, spec: RasterSpec, step_seconds: float) -> None:
+        if step_seconds <= 0:
+            raise ValueError(f"step_seconds must be positive, got {step_seconds}")
+        if not spec.velocity_channels:
+            raise ValueError(
+                "planner.vehicle_check needs the sensor's velocity channels "
+                "(env.config.observation.velocity_channels=true)"
+            )
+        self.spec, self.step_seconds = spec, step_seconds
+
+    def __call__(self, context: History, prediction: Prediction) -> dict[str, torch.Tensor]:
+        hit = vehicle_events(
+            context.bev[:, -1],
+            context.ego[:, -1, 0],
+            prediction.displacement,
+            prediction.heading_change,
+            self.spec,
+            self.step_seconds,
+        )
+        return {"collision_vehicle": hit}
