@@ -24,6 +24,11 @@ notes: >-
   planner.vehicle_check=true: each predicted path is also checked against the current frame's
   vehicles, each moved on at the velocity its frame shows, and the predicted vehicle-collision
   risk is raised where the path meets one; the proposer's labels are ranked by that cost too.
+  The *_kinematic_check rows (ours) add planner.kinematic_ego=true: the ego's predicted motion is
+  integrated from its known kinematics (the scenario's bicycle model, actuator limits and
+  friction) instead of taken from the world model, and the checks read those poses; planning
+  only, so they share the traffic-checked proposer, and proposer_alone_traffic_check is their
+  proposer-alone reference.
   Event recall and precision are pooled over the
   held-out risky episodes with a collision (any_collision: vehicle or static), scored at every step
   of the horizon; the target is a recall of at least 0.8. recall_k<k> and precision_k<k> are the
@@ -71,4 +76,12 @@ claims:
   - claim: "Map- and traffic-checked, RaWMPC collides less than the proposer alone"
     metric: Collision
     better: rawmpc_traffic_check
+    than: [proposer_alone_traffic_check]
+  - claim: "With the kinematic ego, RaWMPC collides less than the same predictive control over random candidates"
+    metric: Collision
+    better: rawmpc_kinematic_check
+    than: [random_candidates_kinematic_check]
+  - claim: "With the kinematic ego, RaWMPC collides less than the proposer alone"
+    metric: Collision
+    better: rawmpc_kinematic_check
     than: [proposer_alone_traffic_check]

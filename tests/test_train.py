@@ -79,6 +79,7 @@ def test_smoke_training_leaves_checkpoints_that_load_and_drive(tmp_path) -> None
     checked_random = random_candidate_agent(run_dir, vehicle_check=True)
     assert [type(c) for c in checked_random.controller.predictor.checks] == [VehicleCheck]
     assert not isinstance(agent.controller.predictor, CheckedPredictor)  # the paper's default
+    assert rawmpc_agent(run_dir, kinematic_ego=True).controller.predictor.kinematic_ego
     with pytest.raises(ValueError, match="random_candidates must be >= 0"):
         rawmpc_agent(run_dir, random_candidates=-1)
     # The selection check reads a trained run: steps 0 and 2 of one route, as JSON.

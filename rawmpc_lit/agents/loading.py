@@ -46,6 +46,7 @@ def _agent(
         p["action_selection"],
         replan_every,
         checks=checks,
+        kinematic_ego=p.get("kinematic_ego", False),
     )
 
 

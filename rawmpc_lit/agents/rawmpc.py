@@ -20,6 +20,7 @@ from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.candidates import CandidateSampler
 from rawmpc_lit.planning.checked import PathCheck, world_model_predictor
 from rawmpc_lit.planning.controller import Plan, PredictiveController
+from rawmpc_lit.planning.ego_kinematics import EgoKinematics
 from rawmpc_lit.planning.predictors import History
 
 Proposals = Callable[[dict[str, np.ndarray]], torch.Tensor]
@@ -29,7 +30,9 @@ Proposals = Callable[[dict[str, np.ndarray]], torch.Tensor]
 class PlanningAgent:
     """Predictive control over the candidates ``proposals`` makes (one env). With ``checks``
     (ours), the world model's event predictions are raised to what the current frame shows of
-    each predicted path (``planning.checked``: the map, the vehicles)."""
+    each predicted path (``planning.checked``: the map, the vehicles); with ``kinematic_ego``
+    (ours) the ego's predicted motion is its known kinematics', read from the scenario at
+    ``reset``."""
 
     env_config: Mapping[str, Any] = {}
 
@@ -43,11 +46,12 @@ class PlanningAgent:
         action_selection: bool = True,
         replan_every: int = 1,
         checks: Sequence[PathCheck] = (),
+        kinematic_ego: bool = False,
     ) -> None:
         if not 1 <= replan_every <= horizon:
             raise ValueError(f"replan_every must be in [1, horizon={horizon}], got {replan_every}")
         self.controller = PredictiveController(
-            world_model_predictor(world_model, checks),
+            world_model_predictor(world_model, checks, kinematic_ego),
             weights,
             action_selection,
             horizon,
@@ -63,6 +67,9 @@ class PlanningAgent:
         return self.controller.predictor.model
 
     def reset(self, env: Any = None) -> None:
+        predictor = self.controller.predictor
+        if env is not None and getattr(predictor, "kinematic_ego", False):
+            predictor.kinematics = EgoKinematics.of(env)
         self.history = HistoryTracker(1, self.history_length)
         self.last_plan: Plan | None = None
         self.last_context: History | None = None

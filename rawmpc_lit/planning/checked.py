@@ -4,7 +4,9 @@ A ``PathCheck`` reads the current frame and the predicted ego poses and says, pe
 step, how likely some events are: ``StaticMapCheck`` (``planner.map_check``) the barriers and the
 road's edge, ``VehicleCheck`` (``planner.vehicle_check``) the vehicles in view moved on at their
 velocity. ``CheckedPredictor`` raises the model's event probabilities to what its checks find,
-``E_kj <- max(E_kj, M_kj)``; only the events change, so the cost is still Eq. 6.
+``E_kj <- max(E_kj, M_kj)``; the cost is still Eq. 6. With ``kinematic_ego``
+(``planner.kinematic_ego``) the ego's poses and speed come from its known kinematics
+(``ego_kinematics``) instead of the model, before the checks read them.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import torch
 from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.env.raster import RasterSpec
 from rawmpc_lit.models.world_model import Prediction, WorldModel
+from rawmpc_lit.planning.ego_kinematics import EgoKinematics
 from rawmpc_lit.planning.map_check import StaticMapCheck
 from rawmpc_lit.planning.predictors import History, LearnedPredictor
 from rawmpc_lit.planning.vehicle_check import VehicleCheck
@@ -30,11 +33,16 @@ class PathCheck(Protocol):
 
 class CheckedPredictor:
     """``LearnedPredictor``'s rollout with the events its ``checks`` cover raised to what they
-    find (module docstring)."""
+    find and, with ``kinematic_ego``, the ego's motion from ``kinematics`` (module docstring;
+    set from the scenario by ``PlanningAgent.reset``)."""
 
-    def __init__(self, inner: LearnedPredictor, checks: Sequence[PathCheck]) -> None:
+    def __init__(
+        self, inner: LearnedPredictor, checks: Sequence[PathCheck], kinematic_ego: bool = False
+    ) -> None:
         self.inner = inner
         self.checks = tuple(checks)
+        self.kinematic_ego = kinematic_ego
+        self.kinematics: EgoKinematics | None = None
 
     @property
     def model(self) -> WorldModel:
@@ -51,6 +59,14 @@ class CheckedPredictor:
 
     def predict_candidates(self, context: History, candidates: torch.Tensor) -> Prediction:
         prediction = self.inner.predict_candidates(context, candidates)
+        if self.kinematic_ego:
+            if self.kinematics is None:
+                raise RuntimeError(
+                    "planner.kinematic_ego needs the scenario's kinematics: reset the agent with "
+                    "its env first"
+                )
+            motion = self.kinematics.rollout(context.ego[:, -1, 0], candidates)
+            prediction.displacement, prediction.heading_change, prediction.speed = motion
         events = prediction.events.clone()
         for check in self.checks:
             for name, found in check(context, prediction).items():
@@ -77,8 +93,11 @@ def path_checks(
 
 
 def world_model_predictor(
-    model: WorldModel, checks: Sequence[PathCheck] = ()
+    model: WorldModel, checks: Sequence[PathCheck] = (), kinematic_ego: bool = False
 ) -> LearnedPredictor | CheckedPredictor:
-    """The world model's predictor as the agent plans with it: checked by ``checks``, if any."""
+    """The world model's predictor as the agent plans with it: checked by ``checks``, if any,
+    and with the ego's kinematics, if ``kinematic_ego``."""
     predictor = LearnedPredictor(model)
-    return CheckedPredictor(predictor, checks) if checks else predictor
+    if not checks and not kinematic_ego:
+        return predictor
+    return CheckedPredictor(predictor, checks, kinematic_ego)
