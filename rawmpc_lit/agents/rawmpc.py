@@ -59,6 +59,7 @@ class PlanningAgent:
         )
         self.proposals = proposals
         self.replan_every = replan_every
+        self.kinematic_ego = kinematic_ego
         self.history_length = world_model.cfg.history
         self.reset()
 
@@ -67,9 +68,8 @@ class PlanningAgent:
         return self.controller.predictor.model
 
     def reset(self, env: Any = None) -> None:
-        predictor = self.controller.predictor
-        if env is not None and getattr(predictor, "kinematic_ego", False):
-            predictor.kinematics = EgoKinematics.of(env)
+        if env is not None and self.kinematic_ego:
+            self.controller.predictor.kinematics = EgoKinematics.of(env)
         self.history = HistoryTracker(1, self.history_length)
         self.last_plan: Plan | None = None
         self.last_context: History | None = None
