@@ -61,8 +61,7 @@ class EgoKinematics:
         end."""
         low = torch.as_tensor(ACTION_LOW, dtype=candidates.dtype, device=candidates.device)
         high = torch.as_tensor(ACTION_HIGH, dtype=candidates.dtype, device=candidates.device)
-        actions = torch.minimum(torch.maximum(candidates, low), high)
-        steer, throttle, brake = actions.unbind(-1)
+        steer, throttle, brake = candidates.clamp(low, high).unbind(-1)
         acceleration = self.friction * (throttle * self.max_acceleration - brake * self.max_braking)
         beta = torch.atan(0.5 * torch.tan(steer * self.max_steering))
         b, n, horizon = candidates.shape[:3]

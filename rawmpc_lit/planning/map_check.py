@@ -7,7 +7,8 @@ world model predicts (displacement and heading change), onto the current BEV's `
 to what the map shows: ``E_kj <- max(E_kj, M_kj)``, with ``M`` the obstacle cover under the
 footprint and one minus the road cover under its centre. Poses between two predicted steps are
 interpolated so that a fast step cannot pass over a barrier. A pose outside the view adds nothing.
-Only the events change, so the cost is still Eq. 6; vehicles, which move, are left to the model.
+Only the events change, so the cost is still Eq. 6; vehicles, which move, are left to the model
+and to ``vehicle_check``.
 """
 
 from __future__ import annotations
