@@ -28,7 +28,10 @@ notes: >-
   integrated from its known kinematics (the scenario's bicycle model, actuator limits and
   friction) instead of taken from the world model, and the checks read those poses; planning
   only, so they share the traffic-checked proposer, and proposer_alone_traffic_check is their
-  proposer-alone reference.
+  proposer-alone reference. The *_more_labels rows (ours) are rawmpc_traffic_check and
+  proposer_alone_traffic_check with the proposer distilled from five times the laptop's labelled
+  states (proposer.states=2400 instead of 480, drawn with replacement from the 3000-frame buffer);
+  random_candidates_traffic_check uses no proposer and is their reference.
   Event recall and precision are pooled over the
   held-out risky episodes with a collision (any_collision: vehicle or static), scored at every step
   of the horizon; the target is a recall of at least 0.8. recall_k<k> and precision_k<k> are the
@@ -85,3 +88,11 @@ claims:
     metric: Collision
     better: rawmpc_kinematic_check
     than: [proposer_alone_traffic_check]
+  - claim: "With five times the labelled states, RaWMPC collides less than the same predictive control over random candidates"
+    metric: Collision
+    better: rawmpc_more_labels
+    than: [random_candidates_traffic_check]
+  - claim: "With five times the labelled states, RaWMPC collides less than the proposer alone"
+    metric: Collision
+    better: rawmpc_more_labels
+    than: [proposer_alone_more_labels]
