@@ -26,9 +26,9 @@ notes: >-
   risk is raised where the path meets one; the proposer's labels are ranked by that cost too.
   The *_kinematic_check rows (ours) add planner.kinematic_ego=true: the ego's predicted motion is
   integrated from its known kinematics (the scenario's bicycle model, actuator limits and
-  friction) instead of taken from the world model, and the checks read those poses; planning
-  only, so they share the traffic-checked proposer, and proposer_alone_traffic_check is their
-  proposer-alone reference. The *_more_labels rows (ours) are rawmpc_traffic_check and
+  friction) instead of taken from the world model, and the checks read those poses; the
+  proposer's labels are ranked with that motion too, and proposer_alone_kinematic_check executes
+  that proposer alone. The *_more_labels rows (ours) are rawmpc_traffic_check and
   proposer_alone_traffic_check with the proposer distilled from five times the laptop's labelled
   states (proposer.states=2400 instead of 480, drawn with replacement from the 3000-frame buffer);
   random_candidates_traffic_check uses no proposer and is their reference.
@@ -87,7 +87,7 @@ claims:
   - claim: "With the kinematic ego, RaWMPC collides less than the proposer alone"
     metric: Collision
     better: rawmpc_kinematic_check
-    than: [proposer_alone_traffic_check]
+    than: [proposer_alone_kinematic_check]
   - claim: "With five times the labelled states, RaWMPC collides less than the same predictive control over random candidates"
     metric: Collision
     better: rawmpc_more_labels

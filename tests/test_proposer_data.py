@@ -24,6 +24,7 @@ from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.checked import CheckedPredictor
 from rawmpc_lit.planning.cost import risk_aware_cost
+from rawmpc_lit.planning.ego_kinematics import EgoKinematics
 from rawmpc_lit.planning.map_check import StaticMapCheck
 from rawmpc_lit.planning.predictors import History, LearnedPredictor
 from rawmpc_lit.planning.vehicle_check import VehicleCheck
@@ -92,6 +93,27 @@ def test_pseudo_labels_are_the_cheapest_and_the_costliest_candidates(checks) -> 
     torch.testing.assert_close(single, positives[:, :1])  # the paper's: A+ alone
     with pytest.raises(ValueError, match="positives"):
         pseudo_labels(model, WEIGHTS, history, candidates, 4, checks, positives=9)
+
+
+def test_kinematic_labels_rank_by_the_ego_motion_the_kinematics_give() -> None:
+    """With no event weight the cost is progress alone, and from 20 m/s towards a goal straight
+    ahead the kinematics move a candidate the farther the more throttle it holds: ``A+`` is full
+    throttle and the negatives the three gentlest, whatever motion the untrained model predicts."""
+    model, h = world_model(), 5
+    ego = torch.zeros(1, h, 7)
+    ego[..., 0], ego[..., 5] = 20.0, 500.0  # speed [m/s], goal 500 m ahead
+    history = History(torch.rand(1, h, *BEV_SHAPE), ego, torch.zeros(1, h - 1, 3))
+    order = torch.randperm(8, generator=torch.Generator().manual_seed(0))
+    throttle = torch.linspace(0.0, 1.0, 8)[order]
+    candidates = torch.zeros(1, 8, 3, 3)
+    candidates[..., 1] = throttle[None, :, None]
+    kinematics = EgoKinematics(3.0, 8.0, np.pi / 4, 1.0, frame_seconds=0.1, frames_per_step=5)
+    no_risk = dict.fromkeys(WEIGHTS, 0.0)
+    positives, negatives = pseudo_labels(
+        model, no_risk, history, candidates, negatives=3, kinematics=kinematics
+    )
+    assert positives[0, 0, 0, 1] == 1.0
+    assert sorted(negatives[0, :, 0, 1].tolist()) == pytest.approx([0.0, 1 / 7, 2 / 7])
 
 
 def test_labelled_states_shapes_and_expert_positives_are_the_executed_actions() -> None:

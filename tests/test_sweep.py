@@ -354,7 +354,7 @@ def test_smoke_quality_check_compares_every_candidate_source_on_one_training(tmp
         "rawmpc_half_random_map_check",
         "proposer_mean_map_check",
     }
-    kinematic = {"rawmpc_kinematic_check", "random_candidates_kinematic_check"}
+    kinematic = {f"{row}_kinematic_check" for row in plain}
     more_labels = {"rawmpc_more_labels", "proposer_alone_more_labels"}
     assert set(table.row) == plain | checked | checked_only | kinematic | more_labels | {
         "rawmpc_mixed"
@@ -365,12 +365,12 @@ def test_smoke_quality_check_compares_every_candidate_source_on_one_training(tmp
     stages = sorted(
         p.parent.parent.name for p in Path(os.environ["RAWMPC_CACHE"]).glob("*/*/done.json")
     )
-    # One world model for all 17 rows; one proposer for the plain rows, one for the map-checked,
-    # one for the map- and traffic-checked (the kinematic ego is planning only) and one for the
-    # same with more labelled states.
-    assert stages == ["proposer_stage"] * 4 + ["world_model_stage"], stages
+    # One world model for all 18 rows; one proposer for the plain rows, one for the map-checked,
+    # one for the map- and traffic-checked, one for the same with the kinematic ego and one for
+    # the same with more labelled states.
+    assert stages == ["proposer_stage"] * 5 + ["world_model_stage"], stages
     per_km = table[table.metric == "CollisionPerKm"]
-    assert len(per_km) == 17 and (per_km["mean"] >= 0).all()  # every row drove some metres
+    assert len(per_km) == 18 and (per_km["mean"] >= 0).all()  # every row drove some metres
     text = (tmp_path / "reports" / "quality.md").read_text()
     assert "not a paper table" in text and text.count("- **") == 14  # all fourteen claims judged
 

@@ -24,8 +24,10 @@ from rawmpc_lit.eval import selection
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
 from rawmpc_lit.planning.checked import CheckedPredictor
+from rawmpc_lit.planning.ego_kinematics import EgoKinematics
 from rawmpc_lit.planning.map_check import StaticMapCheck
 from rawmpc_lit.planning.vehicle_check import VehicleCheck
+from rawmpc_lit.stages.proposer import collection_kinematics
 from rawmpc_lit.stages.world_model import data_module, world_model_module
 from rawmpc_lit.train import run, set_threads, stage_dirs
 
@@ -190,6 +192,9 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     traffic = dirs("planner.vehicle_check=true")
     assert traffic["world_model_stage"] == base["world_model_stage"]
     assert traffic["proposer_stage"] not in (base["proposer_stage"], checked["proposer_stage"])
+    kinematic = dirs("planner.kinematic_ego=true")
+    assert kinematic["world_model_stage"] == base["world_model_stage"]
+    assert kinematic["proposer_stage"] != base["proposer_stage"]
     horizon = dirs("planner.horizon=5")  # the world model trains on H-step windows
     assert horizon["world_model_stage"] != base["world_model_stage"]
     assert dirs("agent=mbrl")["world_model_stage"] == base["world_model_stage"]
@@ -200,6 +205,19 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     assert plain_raster["world_model_stage"] != base["world_model_stage"]
     mixed = dirs("train.extra_scenarios=[construction_zone]")
     assert mixed["world_model_stage"] != base["world_model_stage"]
+
+
+def test_kinematic_labels_take_the_one_kinematics_the_buffer_was_collected_with(
+    tmp_path, monkeypatch
+) -> None:
+    both = smoke_cfg(tmp_path, "train.extra_scenarios=[construction_zone]")
+    expected = EgoKinematics(3.0, 8.0, np.pi / 4, 1.0, frame_seconds=0.1, frames_per_step=5)
+    assert collection_kinematics(both) == expected
+    with pytest.raises(ValueError, match="several"):  # a dry and a wet road: two frictions
+        collection_kinematics(smoke_cfg(tmp_path, "env.weather=[sunny,rainy]"))
+    edit_env_file(tmp_path, monkeypatch, "construction_zone", action={"max_braking": 6.0})
+    with pytest.raises(ValueError, match="construction-zone"):
+        collection_kinematics(both)
 
 
 def test_an_edit_of_an_extra_scenarios_env_file_retrains_the_stages_that_mix_it_in(

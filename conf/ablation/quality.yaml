@@ -20,8 +20,8 @@
 # planner.map_check=true and planner.vehicle_check=true: the predicted paths also checked against
 # the current frame's vehicles moved on at their velocity (the proposer distils once more).
 # The *_kinematic_check rows (ours) add planner.kinematic_ego=true: the checks read the ego's
-# poses from its known kinematics (planning only; they share the traffic-checked proposer, and
-# the proposer alone executes the same with it or without, so it has no such row).
+# poses from its known kinematics, in the selection and in the proposer's labels (the proposer
+# distils once more; proposer_alone_kinematic_check executes it alone).
 # The *_more_labels rows (ours) are rawmpc_traffic_check and proposer_alone_traffic_check with the
 # proposer distilled from five times the laptop's labelled states (proposer.states=2400 of the
 # 3000-frame buffer, drawn with replacement; a budget, not the algorithm: the paper scale labels
@@ -45,9 +45,10 @@ ablation:
     proposer_alone_traffic_check: [planner.action_selection=false, planner.map_check=true, planner.vehicle_check=true, eval.events.episodes=0]
     rawmpc_kinematic_check: [planner.map_check=true, planner.vehicle_check=true, planner.kinematic_ego=true, eval.events.episodes=0]
     random_candidates_kinematic_check: [agent.build=rawmpc_lit.agents.loading.build_random_candidates, planner.map_check=true, planner.vehicle_check=true, planner.kinematic_ego=true, eval.events.episodes=0]
+    proposer_alone_kinematic_check: [planner.action_selection=false, planner.map_check=true, planner.vehicle_check=true, planner.kinematic_ego=true, eval.events.episodes=0]
     rawmpc_more_labels: [planner.map_check=true, planner.vehicle_check=true, proposer.states=2400, eval.events.episodes=0]
     proposer_alone_more_labels: [planner.action_selection=false, planner.map_check=true, planner.vehicle_check=true, proposer.states=2400, eval.events.episodes=0]
-  labels: {rawmpc: "RaWMPC (proposals + selection)", random_candidates: "Random candidates + selection", proposer_alone: "Proposer alone", rawmpc_mixed: "RaWMPC, + 10 random candidates (ours)", rawmpc_map_check: "RaWMPC, map-checked (ours)", random_candidates_map_check: "Random candidates + selection, map-checked (ours)", proposer_alone_map_check: "Proposer alone, distilled map-checked (ours)", rawmpc_mixed_map_check: "RaWMPC, + 10 random candidates, map-checked (ours)", rawmpc_half_random_map_check: "RaWMPC, 5 proposals + 5 random candidates, map-checked (ours)", proposer_mean_map_check: "Proposer alone, the prior's mean, map-checked (ours)", rawmpc_traffic_check: "RaWMPC, map- and traffic-checked (ours)", random_candidates_traffic_check: "Random candidates + selection, map- and traffic-checked (ours)", proposer_alone_traffic_check: "Proposer alone, distilled map- and traffic-checked (ours)", rawmpc_kinematic_check: "RaWMPC, map- and traffic-checked, kinematic ego (ours)", random_candidates_kinematic_check: "Random candidates + selection, map- and traffic-checked, kinematic ego (ours)", rawmpc_more_labels: "RaWMPC, map- and traffic-checked, 5x labelled states (ours)", proposer_alone_more_labels: "Proposer alone, map- and traffic-checked, 5x labelled states (ours)"}
+  labels: {rawmpc: "RaWMPC (proposals + selection)", random_candidates: "Random candidates + selection", proposer_alone: "Proposer alone", rawmpc_mixed: "RaWMPC, + 10 random candidates (ours)", rawmpc_map_check: "RaWMPC, map-checked (ours)", random_candidates_map_check: "Random candidates + selection, map-checked (ours)", proposer_alone_map_check: "Proposer alone, distilled map-checked (ours)", rawmpc_mixed_map_check: "RaWMPC, + 10 random candidates, map-checked (ours)", rawmpc_half_random_map_check: "RaWMPC, 5 proposals + 5 random candidates, map-checked (ours)", proposer_mean_map_check: "Proposer alone, the prior's mean, map-checked (ours)", rawmpc_traffic_check: "RaWMPC, map- and traffic-checked (ours)", random_candidates_traffic_check: "Random candidates + selection, map- and traffic-checked (ours)", proposer_alone_traffic_check: "Proposer alone, distilled map- and traffic-checked (ours)", rawmpc_kinematic_check: "RaWMPC, map- and traffic-checked, kinematic ego (ours)", random_candidates_kinematic_check: "Random candidates + selection, map- and traffic-checked, kinematic ego (ours)", proposer_alone_kinematic_check: "Proposer alone, distilled map- and traffic-checked with the kinematic ego (ours)", rawmpc_more_labels: "RaWMPC, map- and traffic-checked, 5x labelled states (ours)", proposer_alone_more_labels: "Proposer alone, map- and traffic-checked, 5x labelled states (ours)"}
   default: rawmpc
   metrics: [Collision, CollisionPerKm, OffRoad, Stuck, RC, DS, any_collision/recall, any_collision/precision, any_collision/mean_p_pos, any_collision/mean_p_neg, any_collision/auroc, any_collision/auroc_k1, any_collision/auroc_k3, any_collision/recall_k1, any_collision/precision_k1, any_collision/recall_k5, any_collision/precision_k5]
   row: rawmpc
@@ -59,5 +60,5 @@ eval:                   # plain values, not row overrides: the command line may 
 hydra:
   sweeper:
     params:
-      ablation.row: rawmpc,random_candidates,proposer_alone,rawmpc_mixed,rawmpc_map_check,random_candidates_map_check,proposer_alone_map_check,rawmpc_mixed_map_check,rawmpc_half_random_map_check,proposer_mean_map_check,rawmpc_traffic_check,random_candidates_traffic_check,proposer_alone_traffic_check,rawmpc_kinematic_check,random_candidates_kinematic_check,rawmpc_more_labels,proposer_alone_more_labels
+      ablation.row: rawmpc,random_candidates,proposer_alone,rawmpc_mixed,rawmpc_map_check,random_candidates_map_check,proposer_alone_map_check,rawmpc_mixed_map_check,rawmpc_half_random_map_check,proposer_mean_map_check,rawmpc_traffic_check,random_candidates_traffic_check,proposer_alone_traffic_check,rawmpc_kinematic_check,random_candidates_kinematic_check,proposer_alone_kinematic_check,rawmpc_more_labels,proposer_alone_more_labels
       seed: 0,1,2,3,4

@@ -34,6 +34,7 @@ from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.candidates import CandidateSampler
 from rawmpc_lit.planning.checked import PathCheck, world_model_predictor
 from rawmpc_lit.planning.cost import risk_aware_cost
+from rawmpc_lit.planning.ego_kinematics import EgoKinematics
 from rawmpc_lit.planning.predictors import History
 
 SUPERVISIONS = ("pos_neg", "positive_only", "expert")
@@ -49,17 +50,19 @@ def pseudo_labels(
     negatives: int,
     checks: Sequence[PathCheck] = (),
     positives: int = 1,
+    kinematics: EgoKinematics | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The ``positives`` cheapest ``(B, K+, H, 3)``, cheapest first (``A+`` first), and the
     ``negatives`` costliest ``(B, K, H, 3)`` of ``candidates`` ``(B, N, H, 3)``, ranked by the
     frozen world model's risk-aware cost from ``history``: the same cost the agent plans with,
-    its ``checks`` (``planning.checked``) included."""
+    its ``checks`` (``planning.checked``) included and, given ``kinematics``, the ego's motion
+    from them instead of the model (``planner.kinematic_ego``)."""
     if positives < 1 or negatives < 0 or positives + negatives > candidates.shape[1]:
         raise ValueError(
             f"need positives >= 1, negatives >= 0 and positives + negatives <= num_samples, "
             f"got {positives}, {negatives} and {candidates.shape[1]}"
         )
-    predictor = world_model_predictor(world_model, checks)
+    predictor = world_model_predictor(world_model, checks, kinematics is not None, kinematics)
     prediction = predictor.predict_candidates(history, candidates)
     costs = risk_aware_cost(
         predictor.goal(history), prediction.displacement, prediction.events, weights
@@ -83,13 +86,14 @@ def label_states(
     device: torch.device | str = "cpu",
     checks: Sequence[PathCheck] = (),
     positives: int = 1,
+    kinematics: EgoKinematics | None = None,
 ) -> dict[str, torch.Tensor]:
     """``states`` states drawn uniformly from ``buffer`` (every frame, its history padded as the
     agent's is), each with its labels: the ``frame`` ``(S,)``, the buffer slot of its current
     observation, ``positives`` ``(S, K+, H, 3)`` (cheapest first) and, for ``pos_neg``,
-    ``negatives`` ``(S, K, H, 3)``. ``expert``: windows of the warm-up clips, their executed
-    actions (``K+ = 1``). The world
-    model ranks on ``device``; the labels are kept on the CPU (``with_frames`` adds the
+    ``negatives`` ``(S, K, H, 3)``, ranked as ``pseudo_labels`` ranks them. ``expert``: windows
+    of the warm-up clips, their executed actions (``K+ = 1``). The world model ranks on
+    ``device``; the labels are kept on the CPU (``with_frames`` adds the
     observations)."""
     if supervision not in SUPERVISIONS:
         raise ValueError(f"unknown supervision {supervision!r}; choose one of {SUPERVISIONS}")
@@ -123,6 +127,7 @@ def label_states(
                 negatives,
                 checks,
                 positives,
+                kinematics,
             )
             positive = positive.cpu()
             if "negatives" in parts:
@@ -193,6 +198,7 @@ class ProposerDataModule(L.LightningDataModule):
         val_share: float = 0.1,
         checks: Sequence[PathCheck] = (),
         positives: int = 1,
+        kinematics: EgoKinematics | None = None,
     ) -> None:
         super().__init__()
         if not 0.0 < val_share < 1.0 or states < 2:
@@ -201,7 +207,7 @@ class ProposerDataModule(L.LightningDataModule):
         self.horizon, self.states, self.steps, self.batch_size = horizon, states, steps, batch_size
         self.supervision, self.num_samples, self.negatives = supervision, num_samples, negatives
         self.seed, self.labels_path, self.checks = seed, labels_path, tuple(checks)
-        self.positives = positives
+        self.positives, self.kinematics = positives, kinematics
         self.validation = min(states - 1, max(1, round(val_share * states)))
         self.labels: dict[str, torch.Tensor] | None = None
 
@@ -235,6 +241,7 @@ class ProposerDataModule(L.LightningDataModule):
             device=device,
             checks=self.checks,
             positives=self.positives,
+            kinematics=self.kinematics,
         )
 
     def _split(self, validation: bool) -> dict[str, torch.Tensor]:

@@ -34,15 +34,19 @@ class PathCheck(Protocol):
 class CheckedPredictor:
     """``LearnedPredictor``'s rollout with the events its ``checks`` cover raised to what they
     find and, with ``kinematic_ego``, the ego's motion from ``kinematics`` (module docstring;
-    set from the scenario by ``PlanningAgent.reset``)."""
+    given, or set from the scenario by ``PlanningAgent.reset``)."""
 
     def __init__(
-        self, inner: LearnedPredictor, checks: Sequence[PathCheck], kinematic_ego: bool = False
+        self,
+        inner: LearnedPredictor,
+        checks: Sequence[PathCheck],
+        kinematic_ego: bool = False,
+        kinematics: EgoKinematics | None = None,
     ) -> None:
         self.inner = inner
         self.checks = tuple(checks)
         self.kinematic_ego = kinematic_ego
-        self.kinematics: EgoKinematics | None = None
+        self.kinematics = kinematics
 
     @property
     def model(self) -> WorldModel:
@@ -93,11 +97,15 @@ def path_checks(
 
 
 def world_model_predictor(
-    model: WorldModel, checks: Sequence[PathCheck] = (), kinematic_ego: bool = False
+    model: WorldModel,
+    checks: Sequence[PathCheck] = (),
+    kinematic_ego: bool = False,
+    kinematics: EgoKinematics | None = None,
 ) -> LearnedPredictor | CheckedPredictor:
     """The world model's predictor as the agent plans with it: checked by ``checks``, if any,
-    and with the ego's kinematics, if ``kinematic_ego``."""
+    and with the ego's kinematics, if ``kinematic_ego`` (``kinematics``, or the scenario's once
+    the agent is reset)."""
     predictor = LearnedPredictor(model)
     if not checks and not kinematic_ego:
         return predictor
-    return CheckedPredictor(predictor, checks, kinematic_ego)
+    return CheckedPredictor(predictor, checks, kinematic_ego, kinematics)

@@ -9,8 +9,9 @@ its driver: highway-env moves it by the kinematic bicycle (``Vehicle.step``: sli
 limit and ``EgoVehicle`` never reversing), at every simulation frame, with ``DrivingAction``'s
 controls (``a = friction (throttle a_max - brake b_max)``, ``delta = steer delta_max``).
 ``EgoKinematics`` integrates the same, frame by frame, for every candidate at once. It ignores
-collisions, which are the events' job. The proposer's labels keep the model's own ego prediction
-(the buffer's states do not say which scenario's kinematics they were driven with).
+collisions, which are the events' job. The proposer's labels are ranked with the same motion
+(``stages.proposer.collection_kinematics``), where the buffer was collected with one kinematics:
+its frames do not say which scenario or weather they were driven in.
 """
 
 from __future__ import annotations

@@ -4,19 +4,45 @@ frozen world model (paper Sec. 3.3). Its artifacts: ``labels.pt`` (the labelled 
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import lightning as L
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from rawmpc_lit import env_configs
+from rawmpc_lit.env.registry import make_env
 from rawmpc_lit.lit.proposer_data import ProposerDataModule
 from rawmpc_lit.lit.proposer_module import ProposerModule
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.lit.world_model_module import WorldModelModule
 from rawmpc_lit.planning.checked import path_checks
+from rawmpc_lit.planning.ego_kinematics import EgoKinematics
 from rawmpc_lit.stages import make_logger, stage
+
+
+def collection_kinematics(cfg: DictConfig) -> EgoKinematics:
+    """The ego kinematics the buffer was collected with: those of ``env`` and of every
+    ``train.extra_scenarios``, in each weather of their mix. The buffer does not say which
+    scenario or weather a frame comes from, so labels ranked with the ego's known motion
+    (``planner.kinematic_ego``) need them to be one; a ``ValueError`` names them otherwise."""
+    env = OmegaConf.to_container(cfg.env, resolve=True)
+    found: dict[EgoKinematics, str] = {}
+    for env_id, config in [(env["id"], env["config"]), *env_configs.extra_scenarios(cfg)]:
+        scenario = make_env(env_id, config)
+        scenario.reset(seed=int(cfg.seed))
+        kinematics = EgoKinematics.of(scenario)
+        for weather in scenario.unwrapped.weathers:
+            found.setdefault(replace(kinematics, friction=weather.friction), env_id)
+        scenario.close()
+    if len(found) > 1:
+        raise ValueError(
+            "planner.kinematic_ego labels the proposer's states with one ego kinematics, but the "
+            f"buffer was collected with several: {list(found.items())} (one friction, one set of "
+            "actuator limits across env, train.extra_scenarios and their weathers)"
+        )
+    return next(iter(found))
 
 
 @stage(
@@ -26,13 +52,14 @@ from rawmpc_lit.stages import make_logger, stage
     "planner.event_weights",
     "planner.map_check",
     "planner.vehicle_check",
+    "planner.kinematic_ego",
     "seed",
 )
 def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Self-evaluation distillation of the cVAE proposer from the frozen world model (Sec. 3.3):
     ``proposer.states`` buffer states labelled once, then ``proposer.steps`` optimisation steps
     over them. The labels rank the candidates by the cost the agent plans with
-    (``planner.map_check`` and ``planner.vehicle_check`` included)."""
+    (``planner.map_check``, ``planner.vehicle_check`` and ``planner.kinematic_ego`` included)."""
     p = cfg.proposer
     world_model = WorldModelModule.load_from_checkpoint(run_dir / "world_model.ckpt").model
     data = ProposerDataModule(
@@ -51,6 +78,7 @@ def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         val_share=p.val_share,
         checks=path_checks(cfg.planner, env_configs.sensor(cfg), env_configs.step_seconds(cfg)),
         positives=p.positives,
+        kinematics=collection_kinematics(cfg) if cfg.planner.get("kinematic_ego") else None,
     )
     module = ProposerModule(
         world_model,
