@@ -32,6 +32,12 @@ notes: >-
   proposer_alone_traffic_check with the proposer distilled from five times the laptop's labelled
   states (proposer.states=2400 instead of 480, drawn with replacement from the 3000-frame buffer);
   random_candidates_traffic_check uses no proposer and is their reference.
+  The *_fitted_steer rows (ours) are rawmpc_kinematic_check and proposer_alone_kinematic_check
+  with 2400 labelled states, a proposer that reads and reconstructs steer in the world model's
+  units (proposer.steer_scale=0.05, a miss of 0.05 weighing as a pedal miss of 1) with the
+  paper's summed reconstruction (proposer.reconstruction=sum), and proposals drawn at twice the
+  prior's std (planner.proposal_temperature=2); random_candidates_kinematic_check uses no proposer
+  and is their reference.
   Event recall and precision are pooled over the
   held-out risky episodes with a collision (any_collision: vehicle or static), scored at every step
   of the horizon; the target is a recall of at least 0.8. recall_k<k> and precision_k<k> are the
@@ -96,3 +102,11 @@ claims:
     metric: Collision
     better: rawmpc_more_labels
     than: [proposer_alone_more_labels]
+  - claim: "With steer fitted in the world model's units, RaWMPC collides less than the same predictive control over random candidates"
+    metric: Collision
+    better: rawmpc_fitted_steer
+    than: [random_candidates_kinematic_check]
+  - claim: "With steer fitted in the world model's units, RaWMPC collides less than the proposer alone"
+    metric: Collision
+    better: rawmpc_fitted_steer
+    than: [proposer_alone_fitted_steer]

@@ -146,6 +146,32 @@ def test_the_summed_reconstruction_is_the_unit_gaussian_nll() -> None:
         proposer_losses(proposer, bev, ego, torch.zeros(2, 4, 3), None, 0.1, 0.1, 0.3, "max")
 
 
+def test_steer_scale_is_the_unit_steer_is_read_and_scored_in() -> None:
+    """The zero decoder decodes steer 0 and pedals 0.5. Against an A+ of steer 0.05 and pedals
+    0.5 only steer misses: by 0.05 as it comes (0.0025 / 3 per value), by 1 at steer_scale 0.05
+    (1 / 3). The posterior of a copy at steer_scale 0.05 reads A as the original reads A with
+    steer times 20."""
+    torch.manual_seed(0)
+    plain = ActionProposer(preset("smoke"), horizon=4)
+    scaled = ActionProposer(preset("smoke"), horizon=4, steer_scale=0.05)
+    scaled.load_state_dict(plain.state_dict())
+    for weight in [*plain.decoder.parameters(), *scaled.decoder.parameters()]:
+        torch.nn.init.zeros_(weight)
+    bev, ego = torch.rand(2, *BEV_SHAPE), torch.randn(2, 7)
+    positive = torch.tensor([0.05, 0.5, 0.5]).repeat(2, 4, 1)
+    for proposer, expected in [(plain, 0.0025 / 3), (scaled, 1 / 3)]:
+        losses = proposer_losses(proposer, bev, ego, positive, None, 0.1, 0.1, 0.3)
+        assert losses["reconstruction"].item() == pytest.approx(expected, rel=1e-5)
+    actions = torch.rand(2, 4, 3) * torch.tensor([0.1, 1.0, 1.0])
+    context = plain.condition(bev, ego)
+    read_scaled = scaled.encode(context, actions)
+    read_plain = plain.encode(context, actions * torch.tensor([20.0, 1.0, 1.0]))
+    torch.testing.assert_close(read_scaled.mu, read_plain.mu)
+    torch.testing.assert_close(read_scaled.sigma, read_plain.sigma)
+    with pytest.raises(ValueError, match="steer_scale must be > 0"):
+        ActionProposer(preset("smoke"), horizon=4, steer_scale=0.0)
+
+
 def test_proposer_learns_to_propose_the_positive() -> None:
     torch.manual_seed(0)
     proposer = ActionProposer(preset("smoke"), horizon=4)

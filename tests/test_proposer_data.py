@@ -227,11 +227,13 @@ def test_each_batch_draws_one_of_a_states_positives_uniformly() -> None:
 
 
 def distil_and_score(
-    labels: dict[str, torch.Tensor], horizon: int
+    labels: dict[str, torch.Tensor], horizon: int, steer_scale: float = 1.0
 ) -> tuple[ProposerModule, dict[str, float]]:
     """A proposer trained for 300 steps of 16 on ``labels``, and its validation scores on all
     of them."""
-    module = ProposerModule(world_model(), horizon=horizon, lr=3e-3, max_steps=300)
+    module = ProposerModule(
+        world_model(), horizon=horizon, lr=3e-3, max_steps=300, steer_scale=steer_scale
+    )
     trainer = L.Trainer(
         max_steps=300, logger=False, enable_checkpointing=False, enable_progress_bar=False,
         enable_model_summary=False,
@@ -283,3 +285,32 @@ def test_with_two_positives_a_state_the_proposals_cover_both() -> None:
     _, scores = distil_and_score(labels, horizon)
     assert scores["proposer/val_best_mse"] < 0.02
     assert scores["proposer/val_spread"] > 0.1 and scores["proposer/val_kl"] > 0.1
+
+
+@pytest.mark.parametrize("steer_scale", [1.0, 0.05])
+def test_steer_r2_scores_how_much_of_the_labels_steering_the_proposer_follows(
+    steer_scale: float,
+) -> None:
+    """Two kinds of state labelled with the same pedals and opposite steering (+-0.04, a lane
+    change's): val_steer_r2 is 1 - the steer MSE of the prior mean's plan over the labels' steer
+    variance (0.04^2), and it is no score where the labels' steer is constant."""
+    horizon, n = 4, 32
+    full = torch.arange(n) % 2 == 1
+    left, right = torch.tensor([-0.04, 0.3, 0.0]), torch.tensor([0.04, 0.3, 0.0])
+    positive = torch.where(full[:, None], right, left)[:, None].repeat(1, horizon, 1)
+    labels = {
+        "bev": full[:, None, None, None].expand(n, *BEV_SHAPE).half(),
+        "ego": torch.zeros(n, 7),
+        "positives": positive[:, None],
+        "negatives": torch.full((n, 3, horizon, 3), 0.5),
+    }
+    module, scores = distil_and_score(labels, horizon, steer_scale)
+    with torch.no_grad():
+        context = module.proposer.condition(labels["bev"].float(), labels["ego"])
+        mean_plan = module.proposer.decode(context, module.proposer.conditional_prior(context).mu)
+    steer_mse = (mean_plan[..., 0] - positive[..., 0]).pow(2).mean()
+    expected = 1 - float(steer_mse) / 0.04**2
+    assert scores["proposer/val_steer_r2"] == pytest.approx(expected, abs=1e-4)
+    assert expected > 0.9  # either unit: the plans steer each kind of state its own way
+    labels["positives"][..., 0] = 0.0
+    assert "proposer/val_steer_r2" not in distil_and_score(labels, horizon, steer_scale)[1]

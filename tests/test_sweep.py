@@ -356,8 +356,10 @@ def test_smoke_quality_check_compares_every_candidate_source_on_one_training(tmp
     }
     kinematic = {f"{row}_kinematic_check" for row in plain}
     more_labels = {"rawmpc_more_labels", "proposer_alone_more_labels"}
+    fitted_steer = {"rawmpc_fitted_steer", "proposer_alone_fitted_steer"}
     assert set(table.row) == plain | checked | checked_only | kinematic | more_labels | {
-        "rawmpc_mixed"
+        "rawmpc_mixed",
+        *fitted_steer,
     }
     collision = table[table.metric == "Collision"]
     assert ((collision["mean"] >= 0) & (collision["mean"] <= 100)).all()
@@ -365,14 +367,14 @@ def test_smoke_quality_check_compares_every_candidate_source_on_one_training(tmp
     stages = sorted(
         p.parent.parent.name for p in Path(os.environ["RAWMPC_CACHE"]).glob("*/*/done.json")
     )
-    # One world model for all 18 rows; one proposer for the plain rows, one for the map-checked,
-    # one for the map- and traffic-checked, one for the same with the kinematic ego and one for
-    # the same with more labelled states.
-    assert stages == ["proposer_stage"] * 5 + ["world_model_stage"], stages
+    # One world model for all 20 rows; one proposer for the plain rows, one for the map-checked,
+    # one for the map- and traffic-checked, one for the same with the kinematic ego, one for the
+    # same with more labelled states and one for the kinematic ego, more labels and fitted steer.
+    assert stages == ["proposer_stage"] * 6 + ["world_model_stage"], stages
     per_km = table[table.metric == "CollisionPerKm"]
-    assert len(per_km) == 18 and (per_km["mean"] >= 0).all()  # every row drove some metres
+    assert len(per_km) == 20 and (per_km["mean"] >= 0).all()  # every row drove some metres
     text = (tmp_path / "reports" / "quality.md").read_text()
-    assert "not a paper table" in text and text.count("- **") == 14  # all fourteen claims judged
+    assert "not a paper table" in text and text.count("- **") == 16  # all sixteen claims judged
 
 
 @pytest.mark.slow

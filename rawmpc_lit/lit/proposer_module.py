@@ -5,14 +5,17 @@ each batch holds the current frames, their positive ``A+`` (one of each state's 
 ``ProposerDataModule``) and, for the ``pos_neg`` supervision, the negatives. Without negatives
 (``positive_only``, ``expert``; Table 6) the contrastive term is dropped. ``beta`` rises
 linearly from 0 to ``beta_max`` over ``max_steps``; ``reconstruction`` says how Eq. 15's
-reconstruction term sums the sequence (``proposer_losses``).
+reconstruction term sums the sequence (``proposer_losses``) and ``steer_scale`` in which unit it
+reads steer (``ActionProposer``).
 
 Validation, on held-out labelled states: ``val_mse``, how far the plan decoded from the prior's
 mean is from ``A+`` (the cheapest positive), against ``val_label_variance``, the MSE of the best
 constant plan (a proposer that ignores the state scores that); ``val_best_mse``, the MSE of the
 closest of ``proposals`` sampled plans to each positive, averaged over the positives (with
 several, how well the proposals cover them); ``val_spread``, their standard deviation within a
-state (0: the proposals are one plan); and ``val_kl``, ``KL(q+ || p^c)`` in nats (near 0: the
+state (0: the proposals are one plan); ``val_steer_r2``, the share of ``A+``'s steer variance
+the prior mean's plan explains (0: no better than the best constant steer; below 0: worse; not
+logged where A+'s steer is constant); and ``val_kl``, ``KL(q+ || p^c)`` in nats (near 0: the
 latent carries nothing about ``A+``, it has collapsed).
 """
 
@@ -46,12 +49,13 @@ class ProposerModule(L.LightningModule):
         max_steps: int = 1000,
         proposals: int = 10,
         reconstruction: str = "mean",
+        steer_scale: float = 1.0,
     ) -> None:
         """``world_model`` gives the sizes of the proposer's state encoder (its config)."""
         super().__init__()
         check_reconstruction(reconstruction)
         self.save_hyperparameters(ignore=["world_model"])
-        self.proposer = ActionProposer(world_model.cfg, horizon, latent)
+        self.proposer = ActionProposer(world_model.cfg, horizon, latent, steer_scale=steer_scale)
 
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         hp = self.hparams
@@ -92,6 +96,10 @@ class ProposerModule(L.LightningModule):
             "val_spread": plans.std(dim=1).mean(),
             "val_kl": kl_divergence(self.proposer.encode(context, positive), prior).mean(),
         }
+        steer_variance = (positive[..., 0] - positive[..., 0].mean(dim=0)).pow(2).mean()
+        if steer_variance > 0:  # else A+'s steer is one constant, and no share of it is left
+            steer_mse = F.mse_loss(mean_plan[..., 0], positive[..., 0])
+            scores["val_steer_r2"] = 1 - steer_mse / steer_variance
         for name, value in scores.items():
             self.log(f"proposer/{name}", value, batch_size=positive.shape[0])
 

@@ -4,7 +4,10 @@ Posterior ``q(z | A, s)``, conditional prior ``p(z | s)`` and decoder ``p(A | z,
 latent; at test time the decoder turns prior samples into the N candidate sequences. Training
 (Eq. 13-15): reconstruct the positive ``A+`` only, ``beta * KL(q+ || p^c)``, and an InfoNCE term
 anchored on ``q+`` that pulls the prior towards it and pushes the negatives' posteriors away, with
-Wasserstein-2 distances between the diagonal Gaussians.
+Wasserstein-2 distances between the diagonal Gaussians. ``steer_scale`` (ours; 1 is the paper's:
+the actions as they come) is the unit steer is read and scored in: the posterior reads, and the
+reconstruction scores, steer / ``steer_scale``, i.e. Eq. 15's Gaussian likelihood has standard
+deviation ``steer_scale`` for steer and 1 for the pedals.
 """
 
 from __future__ import annotations
@@ -59,9 +62,19 @@ def info_nce(positive: Gaussian, prior: Gaussian, negatives: Gaussian, tau: floa
 class ActionProposer(nn.Module):
     """cVAE over H-step action sequences, conditioned on the current observation."""
 
-    def __init__(self, cfg: WorldModelConfig, horizon: int, latent: int = 32, hidden: int = 128):
+    def __init__(
+        self,
+        cfg: WorldModelConfig,
+        horizon: int,
+        latent: int = 32,
+        hidden: int = 128,
+        steer_scale: float = 1.0,
+    ):
         super().__init__()
+        if steer_scale <= 0:
+            raise ValueError(f"steer_scale must be > 0, got {steer_scale}")
         self.horizon, self.latent = horizon, latent
+        self.register_buffer("units", torch.tensor([1.0 / steer_scale, 1.0, 1.0]), persistent=False)
         self.state = StateEncoder(cfg)
         d = cfg.d_model
         self.context = nn.Sequential(nn.Linear(d, hidden), nn.GELU())
@@ -84,9 +97,14 @@ class ActionProposer(nn.Module):
         """Context ``c(s)`` ``(B, hidden)`` of the current observation."""
         return self.context(self.state(bev, ego).mean(dim=1))
 
+    def in_units(self, actions: torch.Tensor) -> torch.Tensor:
+        """``actions`` ``(..., 3)`` with steer divided by ``steer_scale``."""
+        return actions * self.units
+
     def encode(self, context: torch.Tensor, actions: torch.Tensor) -> Gaussian:
-        """``q(z | A, s)`` for ``actions`` ``(B, ..., H, 3)`` (``context`` is broadcast)."""
-        flat = actions.flatten(-2)
+        """``q(z | A, s)`` for ``actions`` ``(B, ..., H, 3)`` (``context`` is broadcast), read
+        in ``in_units``."""
+        flat = self.in_units(actions).flatten(-2)
         return self._gaussian(self.posterior(torch.cat([_broadcast(context, flat), flat], dim=-1)))
 
     def conditional_prior(self, context: torch.Tensor) -> Gaussian:
@@ -148,18 +166,19 @@ def proposer_losses(
 ) -> dict[str, torch.Tensor]:
     """Eq. 15: ``E_q+[-log p(A+ | z, s)] + beta KL(q+ || p^c) + lambda L_c``.
 
-    The reconstruction term: ``"sum"`` is the negative log-likelihood of a unit-variance
-    Gaussian decoder up to a constant (half the squared error summed over the sequence's
-    ``H x 3`` values); ``"mean"`` (ours, the default) averages the squared error instead, which
-    weighs it 2 / (3 H) as much against the KL term, and the latent collapses. Negatives are
-    encoded but never reconstructed. ``negatives=None`` (the "positive only" and "expert"
-    supervisions of Table 6) drops the contrastive term.
+    The reconstruction term, on the actions' ``model.in_units``: ``"sum"`` is the negative
+    log-likelihood of a unit-variance Gaussian decoder up to a constant (half the squared error
+    summed over the sequence's ``H x 3`` values); ``"mean"`` (ours, the default) averages the
+    squared error instead, which weighs it 2 / (3 H) as much against the KL term, and the latent
+    collapses. Negatives are encoded but never reconstructed. ``negatives=None`` (the "positive
+    only" and "expert" supervisions of Table 6) drops the contrastive term.
     """
     check_reconstruction(reconstruction)
     context = model.condition(bev, ego)
     q_pos = model.encode(context, positive)
     prior = model.conditional_prior(context)
-    squared = (model.decode(context, q_pos.sample()) - positive).pow(2).flatten(1)
+    error = model.in_units(model.decode(context, q_pos.sample()) - positive)
+    squared = error.pow(2).flatten(1)
     reconstruction_loss = (
         squared.mean() if reconstruction == "mean" else 0.5 * squared.sum(1).mean()
     )

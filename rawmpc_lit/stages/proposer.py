@@ -90,6 +90,7 @@ def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         lr=p.lr,
         max_steps=p.steps,
         reconstruction=p.reconstruction,
+        steer_scale=p.steer_scale,
     )
     trainer = L.Trainer(
         accelerator=cfg.trainer.accelerator,
