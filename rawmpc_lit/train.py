@@ -6,8 +6,8 @@ under ``cache_dir`` by the hash of the config keys it depends on, of its code an
 before it (``stage_dirs``), so runs that differ only elsewhere (evaluation settings, a later
 stage) reuse them; see ``run``.
 RaWMPC's stages are warm-up -> interactive world-model training
-(``rawmpc_lit.stages.world_model``) and self-evaluation distillation
-(``rawmpc_lit.stages.proposer``).
+(``rawmpc_lit.stages.world_model``), the proposer's pseudo-labels (``rawmpc_lit.stages.labels``)
+and self-evaluation distillation (``rawmpc_lit.stages.proposer``).
 
 ``run_dir`` receives links to every artifact and to each stage's training curves
 (``logs/<stage>``), the resolved ``config.yaml`` and ``summary.json`` (each stage's statistics,

@@ -98,22 +98,33 @@ def test_training_and_results_code_hold_what_they_compute_with_but_not_the_repor
     assert not {"rawmpc_lit.eval.table", "rawmpc_lit.wandb_log", "rawmpc_lit.report"} & results
 
 
-PROPOSER_CODE = {"rawmpc_lit.models.proposer", "rawmpc_lit.lit.proposer_module"}
+PROPOSER_CODE = {
+    "rawmpc_lit.models.proposer",
+    "rawmpc_lit.lit.proposer_module",
+    "rawmpc_lit.lit.proposer_data",
+}
 WORLD_MODEL_STAGE = "rawmpc_lit.stages.world_model"
+LABELS_STAGE = "rawmpc_lit.stages.labels"
 PROPOSER_STAGE = "rawmpc_lit.stages.proposer"
+STAGES = (WORLD_MODEL_STAGE, LABELS_STAGE, PROPOSER_STAGE)
 
 
 def test_each_training_stage_holds_its_own_code_and_not_the_other_stages() -> None:
     world_model = set(closure([WORLD_MODEL_STAGE]))
     assert "rawmpc_lit.lit.world_model_module" in world_model
-    assert not (PROPOSER_CODE | {PROPOSER_STAGE}) & world_model
+    assert not (PROPOSER_CODE | {LABELS_STAGE, PROPOSER_STAGE, "rawmpc_lit.lit.labelling"}) & (
+        world_model
+    )
+    labels = set(closure([LABELS_STAGE]))  # the fit's code is not the labels'
+    assert {"rawmpc_lit.lit.labelling", "rawmpc_lit.planning.cost"} <= labels
+    assert not (PROPOSER_CODE | {PROPOSER_STAGE}) & labels
     assert {"rawmpc_lit.lit.world_model_module", *PROPOSER_CODE} <= set(closure([PROPOSER_STAGE]))
     for baseline in ("rawmpc_lit.agents.bc", "rawmpc_lit.agents.ppo"):
         held = set(closure([baseline]))
-        assert not {WORLD_MODEL_STAGE, PROPOSER_STAGE, "rawmpc_lit.train", *PROPOSER_CODE} & held
+        assert not {*STAGES, "rawmpc_lit.train", *PROPOSER_CODE} & held
 
 
-def test_an_edit_of_the_proposer_keeps_the_world_models_fingerprint(tmp_path) -> None:
+def test_an_edit_of_the_fit_keeps_the_world_models_and_the_labels_fingerprints(tmp_path) -> None:
     def fingerprints(name: str, **edits: str) -> dict[str, str]:
         """Each stage's fingerprint in a copy of the package (fingerprints are cached per root)
         whose modules ``edits`` (``models__proposer``: ``models/proposer.py``) gain one line."""
@@ -122,12 +133,15 @@ def test_an_edit_of_the_proposer_keeps_the_world_models_fingerprint(tmp_path) ->
         for module, line in edits.items():
             path = root / "rawmpc_lit" / f"{module.replace('__', '/')}.py"
             path.write_text(f"{path.read_text()}\n{line}\n")
-        return {m: code_fingerprint((m,), root) for m in (WORLD_MODEL_STAGE, PROPOSER_STAGE)}
+        return {m: code_fingerprint((m,), root) for m in STAGES}
 
     base = fingerprints("base")
-    proposer = fingerprints("proposer_edit", models__proposer="LATENT_SCALE = 2.0")
-    assert proposer[WORLD_MODEL_STAGE] == base[WORLD_MODEL_STAGE]
-    assert proposer[PROPOSER_STAGE] != base[PROPOSER_STAGE]
+    for module in ("models__proposer", "lit__proposer_data"):  # the fit's code: relabel nothing
+        proposer = fingerprints(f"{module}_edit", **{module: "LATENT_SCALE = 2.0"})
+        assert proposer[WORLD_MODEL_STAGE] == base[WORLD_MODEL_STAGE], module
+        assert proposer[LABELS_STAGE] == base[LABELS_STAGE], module
+        assert proposer[PROPOSER_STAGE] != base[PROPOSER_STAGE], module
+    cost = fingerprints("cost_edit", planning__cost="COST_SCALE = 2.0")
+    assert cost[LABELS_STAGE] != base[LABELS_STAGE]
     world_model = fingerprints("world_model_edit", models__world_model="STEP_SCALE = 2.0")
-    assert world_model[WORLD_MODEL_STAGE] != base[WORLD_MODEL_STAGE]
-    assert world_model[PROPOSER_STAGE] != base[PROPOSER_STAGE]
+    assert all(world_model[m] != base[m] for m in STAGES)

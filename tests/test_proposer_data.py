@@ -1,5 +1,5 @@
-"""The proposer's training set: pseudo-labels from the world model's cost, labelled once and kept;
-and a proposer trained on them that proposes per state what its labels say."""
+"""The proposer's training set: the labelled states as the fit reads them (positives, negatives,
+held-out states); and a proposer trained on them that proposes per state what its labels say."""
 
 from __future__ import annotations
 
@@ -10,24 +10,11 @@ import torch
 from helpers import BEV_SHAPE, preset
 
 from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
-from rawmpc_lit.env.raster import DEFAULT_SENSOR
-from rawmpc_lit.lit import proposer_data
-from rawmpc_lit.lit.proposer_data import (
-    LabelledBatches,
-    ProposerDataModule,
-    label_states,
-    pseudo_labels,
-    with_frames,
-)
+from rawmpc_lit.lit.labelling import label_states
+from rawmpc_lit.lit.proposer_data import LabelledBatches, ProposerDataModule, training_labels
 from rawmpc_lit.lit.proposer_module import ProposerModule
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.models.world_model import WorldModel
-from rawmpc_lit.planning.checked import CheckedPredictor
-from rawmpc_lit.planning.cost import risk_aware_cost
-from rawmpc_lit.planning.ego_kinematics import EgoKinematics
-from rawmpc_lit.planning.map_check import StaticMapCheck
-from rawmpc_lit.planning.predictors import History, LearnedPredictor
-from rawmpc_lit.planning.vehicle_check import VehicleCheck
 
 WEIGHTS = DEFAULT_EVENT_WEIGHTS
 
@@ -59,147 +46,57 @@ def buffer(episodes: int = 3, length: int = 12) -> ReplayBuffer:
     return out
 
 
-CHECKS = {
-    "plain": (),
-    "map_check": (StaticMapCheck(DEFAULT_SENSOR),),
-    "both_checks": (StaticMapCheck(DEFAULT_SENSOR), VehicleCheck(DEFAULT_SENSOR, 0.5)),
-}
+def labelled(states: int = 8, num_samples: int = 6) -> dict[str, torch.Tensor]:
+    """``label_states``' labels of ``buffer()`` at horizon 3."""
+    return label_states(world_model(), WEIGHTS, buffer(), states, 3, num_samples=num_samples,
+                        progress=False)  # fmt: skip
 
 
-@pytest.mark.parametrize("checks", CHECKS.values(), ids=CHECKS.keys())
-def test_pseudo_labels_are_the_cheapest_and_the_costliest_candidates(checks) -> None:
-    """Ranked by the cost the agent plans with, the path checks included where they are on."""
-    model, h = world_model(), 5
-    torch.manual_seed(1)
-    history = History(torch.rand(2, h, *BEV_SHAPE), torch.randn(2, h, 7), torch.rand(2, h - 1, 3))
-    candidates = torch.rand(2, 12, 3, 3)
-    positives, negatives = pseudo_labels(
-        model, WEIGHTS, history, candidates, negatives=4, checks=checks, positives=3
-    )
-    predictor = LearnedPredictor(model)
-    if checks:
-        predictor = CheckedPredictor(predictor, checks)
-    prediction = predictor.predict_candidates(history, candidates)
-    costs = risk_aware_cost(
-        predictor.goal(history), prediction.displacement, prediction.events, WEIGHTS
-    ).total
-    for b in range(2):
-        torch.testing.assert_close(positives[b], candidates[b, costs[b].argsort()[:3]])
-        worst = set(costs[b].argsort()[-4:].tolist())
-        chosen = {int((candidates[b] == n).all(dim=(1, 2)).nonzero()) for n in negatives[b]}
-        assert chosen == worst
-    assert not positives.is_inference() and not negatives.is_inference()
-    single, _ = pseudo_labels(model, WEIGHTS, history, candidates, 4, checks)
-    torch.testing.assert_close(single, positives[:, :1])  # the paper's: A+ alone
+def test_the_fit_reads_the_cheapest_plans_as_positives_and_the_costliest_as_negatives() -> None:
+    data, labels = buffer(), labelled(20)
+    plans, frame = labels["plans"], labels["frame"].numpy()
+    fit = training_labels(labels, data, positives=2, negatives=3)
+    assert set(fit) == {"bev", "ego", "positives", "negatives"}
+    torch.testing.assert_close(fit["positives"], plans[:, :2])  # A+ first
+    torch.testing.assert_close(fit["negatives"], plans[:, 3:])
+    assert fit["bev"].dtype == torch.float16 and fit["bev"].shape == (20, *BEV_SHAPE)
+    np.testing.assert_array_equal(fit["bev"].numpy(), data.bev[frame])
+    np.testing.assert_array_equal(fit["ego"].numpy(), data.ego[frame])
+    single = training_labels(labels, data, "positive_only", negatives=5)
+    assert set(single) == {"bev", "ego", "positives"}  # no negatives, whatever their number
+    torch.testing.assert_close(single["positives"], plans[:, :1])  # the paper's: A+ alone
+    expert = label_states(world_model(), WEIGHTS, data, 10, 3, "expert", progress=False)
+    served = training_labels(expert, data, "expert", positives=3)
+    assert set(served) == {"bev", "ego", "positives"}
+    torch.testing.assert_close(served["positives"], expert["plans"])  # its one executed plan
+
+
+def test_the_fit_refuses_labels_it_cannot_take() -> None:
+    labels, data = labelled(4), buffer()
     with pytest.raises(ValueError, match="positives"):
-        pseudo_labels(model, WEIGHTS, history, candidates, 4, checks, positives=9)
-
-
-def test_kinematic_labels_rank_by_the_ego_motion_the_kinematics_give() -> None:
-    """With no event weight the cost is progress alone, and from 20 m/s towards a goal straight
-    ahead the kinematics move a candidate the farther the more throttle it holds: ``A+`` is full
-    throttle and the negatives the three gentlest, whatever motion the untrained model predicts."""
-    model, h = world_model(), 5
-    ego = torch.zeros(1, h, 7)
-    ego[..., 0], ego[..., 5] = 20.0, 500.0  # speed [m/s], goal 500 m ahead
-    history = History(torch.rand(1, h, *BEV_SHAPE), ego, torch.zeros(1, h - 1, 3))
-    order = torch.randperm(8, generator=torch.Generator().manual_seed(0))
-    throttle = torch.linspace(0.0, 1.0, 8)[order]
-    candidates = torch.zeros(1, 8, 3, 3)
-    candidates[..., 1] = throttle[None, :, None]
-    kinematics = EgoKinematics(3.0, 8.0, np.pi / 4, 1.0, frame_seconds=0.1, frames_per_step=5)
-    no_risk = dict.fromkeys(WEIGHTS, 0.0)
-    positives, negatives = pseudo_labels(
-        model, no_risk, history, candidates, negatives=3, kinematics=kinematics
-    )
-    assert positives[0, 0, 0, 1] == 1.0
-    assert sorted(negatives[0, :, 0, 1].tolist()) == pytest.approx([0.0, 1 / 7, 2 / 7])
-
-
-def test_labelled_states_shapes_and_expert_positives_are_the_executed_actions() -> None:
-    model, data = world_model(), buffer()
-    labels = label_states(model, WEIGHTS, data, 20, 3, num_samples=6, negatives=2, progress=False)
-    assert set(labels) == {"frame", "positives", "negatives"} and labels["frame"].shape == (20,)
-    assert labels["positives"].shape == (20, 1, 3, 3)
-    assert labels["negatives"].shape == (20, 2, 3, 3)
-    assert labels["positives"][..., 0].abs().max() <= 1 and labels["positives"][..., 1:].min() >= 0
-    assert 0 <= labels["frame"].min() and labels["frame"].max() < len(data)
-
-    # The frames are the buffer's observations of those slots, as a sampled window holds them.
-    states = with_frames(labels, data)
-    assert set(states) == {"bev", "ego", "positives", "negatives"}
-    frame = labels["frame"].numpy()
-    assert states["bev"].dtype == torch.float16 and states["bev"].shape == (20, *BEV_SHAPE)
-    np.testing.assert_array_equal(states["bev"].numpy(), data.bev[frame])
-    np.testing.assert_array_equal(states["ego"].numpy(), data.ego[frame])
-    window = data.sample(4, 5, np.random.default_rng(1), padded_history=5)
-    np.testing.assert_array_equal(window["bev"].half().numpy(), data.bev[window["slot"].numpy()])
-
-    # Expert: the executed actions from each warm-up frame on (episode 0's are (0, t/20, 0)).
-    expert = label_states(model, WEIGHTS, data, 10, 3, supervision="expert", progress=False)
-    assert set(expert) == {"frame", "positives"}
-    frame = expert["frame"].numpy()
-    assert data.warmup[frame].all()
-    np.testing.assert_array_equal(
-        expert["positives"][:, 0].numpy(), data.actions[frame[:, None] + np.arange(3)]
-    )
-
-    again = label_states(model, WEIGHTS, data, 20, 3, num_samples=6, negatives=2, progress=False)
-    torch.testing.assert_close(again, labels)  # the seed fixes them
-    several = label_states(
-        model, WEIGHTS, data, 20, 3, num_samples=6, negatives=2, progress=False, positives=3
-    )
-    assert several["positives"].shape == (20, 3, 3, 3)
-    torch.testing.assert_close(several["positives"][:, :1], labels["positives"])  # A+ first
-
-
-def test_label_errors() -> None:
+        training_labels(labels, data, positives=2, negatives=5)  # 7 of 6 plans
+    with pytest.raises(ValueError, match="positives"):
+        training_labels(labels, data, positives=0)
+    with pytest.raises(ValueError, match="positive_only"):
+        training_labels(labels, data, negatives=0)
     with pytest.raises(ValueError, match="supervision"):
-        label_states(world_model(), WEIGHTS, buffer(), 4, 3, supervision="teacher")
-    with pytest.raises(ValueError, match="states"):
-        label_states(world_model(), WEIGHTS, buffer(), 0, 3)
-    with pytest.raises(ValueError, match="positives"):
-        label_states(world_model(), WEIGHTS, buffer(), 4, 3, num_samples=6, positives=5)
-    with pytest.raises(ValueError, match="positives"):
-        label_states(world_model(), WEIGHTS, buffer(), 4, 3, positives=0)
+        training_labels(labels, data, "teacher")
 
 
-def test_labels_are_written_once_and_read_back(tmp_path, monkeypatch) -> None:
-    path = tmp_path / "labels.pt"
-
-    def module() -> ProposerDataModule:
-        return ProposerDataModule(
-            world_model(), WEIGHTS, buffer(), 3, states=8, steps=5, batch_size=4,
-            num_samples=6, negatives=2, labels_path=path, val_share=0.25,
-        )  # fmt: skip
-
-    first = module()
-    first.setup()
-    assert path.exists() and not path.with_suffix(".partial").exists()
-    assert set(torch.load(path, weights_only=True)) == {"frame", "positives", "negatives"}
-    assert set(first.labels) == {"bev", "ego", "positives", "negatives"}
-
-    def no_labelling(*args, **kwargs):
-        raise AssertionError("labelled again although labels.pt exists")
-
-    monkeypatch.setattr(proposer_data, "label_states", no_labelling)
-    second = module()
-    second.setup()
-    torch.testing.assert_close(second.labels, first.labels)
-    batches = list(second.train_dataloader())
+def test_held_out_states_are_the_validation_batch_and_never_a_training_one() -> None:
+    labels, data = labelled(8), buffer()
+    module = ProposerDataModule(labels, data, steps=5, batch_size=4, val_share=0.25)
+    batches = list(module.train_dataloader())
     assert len(batches) == 5 and all(b["positive"].shape == (4, 3, 3) for b in batches)
-
-    # The last quarter of the states is held out: never a training batch, the validation batch.
-    (held_out,) = list(second.val_dataloader())
-    torch.testing.assert_close(held_out["ego"], first.labels["ego"][6:])
+    assert all(b["negatives"].shape == (4, 5, 3, 3) for b in batches)
+    (held_out,) = list(module.val_dataloader())  # the last quarter of the states
+    torch.testing.assert_close(held_out["ego"], module.labels["ego"][6:])
     trained = torch.cat([b["ego"] for b in batches])
     assert not (trained[:, None] == held_out["ego"][None]).all(-1).any()
     with pytest.raises(ValueError, match="val_share"):
-        ProposerDataModule(world_model(), WEIGHTS, buffer(), 3, 8, 5, 4, val_share=1.0)
-    extremes = (
-        ProposerDataModule(world_model(), WEIGHTS, buffer(), 3, 2, 5, 4, val_share=v)
-        for v in (0.01, 0.99)
-    )
+        ProposerDataModule(labels, data, 5, 4, val_share=1.0)
+    two = {key: value[:2] for key, value in labels.items()}
+    extremes = (ProposerDataModule(two, data, 5, 4, val_share=v) for v in (0.01, 0.99))
     assert [m.validation for m in extremes] == [1, 1]  # one state each way, at least
 
 

@@ -122,7 +122,7 @@ def test_evaluating_a_run_whose_stage_was_pruned_says_so(tmp_path) -> None:
     run_dir = tmp_path / "trained"
     run_dir.mkdir()
     (run_dir / "summary.json").write_text(
-        json.dumps({"stages": {"world_model_stage": {}, "proposer_stage": {}}})
+        json.dumps({"stages": {"world_model_stage": {}, "labels_stage": {}, "proposer_stage": {}}})
     )
     (run_dir / "world_model.ckpt").symlink_to(tmp_path / "cache" / "pruned" / "world_model.ckpt")
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):

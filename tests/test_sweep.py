@@ -367,10 +367,11 @@ def test_smoke_quality_check_compares_every_candidate_source_on_one_training(tmp
     stages = sorted(
         p.parent.parent.name for p in Path(os.environ["RAWMPC_CACHE"]).glob("*/*/done.json")
     )
-    # One world model for all 20 rows; one proposer for the plain rows, one for the map-checked,
-    # one for the map- and traffic-checked, one for the same with the kinematic ego, one for the
-    # same with more labelled states and one for the kinematic ego, more labels and fitted steer.
-    assert stages == ["proposer_stage"] * 6 + ["world_model_stage"], stages
+    # One world model for all 20 rows; labels and a proposer for the plain rows, for the
+    # map-checked, for the map- and traffic-checked, for the same with the kinematic ego, for the
+    # same with more labelled states, and for the kinematic ego with more labels (whose proposer
+    # fits steer in the world model's units).
+    assert stages == ["labels_stage"] * 6 + ["proposer_stage"] * 6 + ["world_model_stage"], stages
     per_km = table[table.metric == "CollisionPerKm"]
     assert len(per_km) == 20 and (per_km["mean"] >= 0).all()  # every row drove some metres
     text = (tmp_path / "reports" / "quality.md").read_text()

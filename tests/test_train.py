@@ -27,7 +27,7 @@ from rawmpc_lit.planning.checked import CheckedPredictor
 from rawmpc_lit.planning.ego_kinematics import EgoKinematics
 from rawmpc_lit.planning.map_check import StaticMapCheck
 from rawmpc_lit.planning.vehicle_check import VehicleCheck
-from rawmpc_lit.stages.proposer import collection_kinematics
+from rawmpc_lit.stages.labels import collection_kinematics
 from rawmpc_lit.stages.world_model import data_module, world_model_module
 from rawmpc_lit.train import run, set_threads, stage_dirs
 
@@ -185,15 +185,25 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     assert dirs("agent=ppo", "train.envs=1") != ppo
     supervision = dirs("proposer.supervision=expert")
     assert supervision["world_model_stage"] == base["world_model_stage"]
+    assert supervision["labels_stage"] != base["labels_stage"]
     assert supervision["proposer_stage"] != base["proposer_stage"]
+    for fit in ("positives=2", "negatives=3", "reconstruction=sum", "steer_scale=0.05", "steps=9"):
+        refit = dirs(f"proposer.{fit}")  # the fit's settings: the same labels, another fit
+        assert refit["labels_stage"] == base["labels_stage"], fit
+        assert refit["proposer_stage"] != base["proposer_stage"], fit
+    more = dirs("proposer.states=16")
+    assert more["labels_stage"] != base["labels_stage"]
+    assert dirs("proposer.num_samples=20")["labels_stage"] != base["labels_stage"]
     checked = dirs("planner.map_check=true")  # the proposer's labels follow the planner's cost
     assert checked["world_model_stage"] == base["world_model_stage"]
+    assert checked["labels_stage"] != base["labels_stage"]
     assert checked["proposer_stage"] != base["proposer_stage"]
     traffic = dirs("planner.vehicle_check=true")
     assert traffic["world_model_stage"] == base["world_model_stage"]
-    assert traffic["proposer_stage"] not in (base["proposer_stage"], checked["proposer_stage"])
+    assert traffic["labels_stage"] not in (base["labels_stage"], checked["labels_stage"])
     kinematic = dirs("planner.kinematic_ego=true")
     assert kinematic["world_model_stage"] == base["world_model_stage"]
+    assert kinematic["labels_stage"] != base["labels_stage"]
     assert kinematic["proposer_stage"] != base["proposer_stage"]
     horizon = dirs("planner.horizon=5")  # the world model trains on H-step windows
     assert horizon["world_model_stage"] != base["world_model_stage"]
@@ -231,7 +241,8 @@ def test_an_edit_of_an_extra_scenarios_env_file_retrains_the_stages_that_mix_it_
     edit_env_file(tmp_path, monkeypatch, "construction_zone", zone_length=20.0)
     edited = dirs(mixed)
     assert edited["world_model_stage"] != base["world_model_stage"]
-    assert edited["proposer_stage"] != base["proposer_stage"]  # it follows the world model
+    assert edited["labels_stage"] != base["labels_stage"]  # they follow the world model
+    assert edited["proposer_stage"] != base["proposer_stage"]
     assert dirs(mixed, "agent=ppo") != ppo
     assert dirs() == alone  # a run without the extra scenario does not read the file
 
@@ -259,8 +270,7 @@ def test_a_change_of_a_stages_code_retrains_it_and_the_stages_after_it(
         train, "code_fingerprint", lambda modules: real(modules) + "+an edit of train.py"
     )
     edited = dirs()
-    assert edited["world_model_stage"] != base["world_model_stage"]
-    assert edited["proposer_stage"] != base["proposer_stage"]
+    assert all(edited[stage] != base[stage] for stage in base), (edited, base)
 
 
 def test_extra_scenarios_are_seen_through_the_envs_sensor_and_weather(tmp_path) -> None:
@@ -333,7 +343,7 @@ def test_concurrent_runs_of_one_config_train_each_stage_once(tmp_path) -> None:
     ]
     logs = [job.communicate(timeout=600)[0] for job in jobs]
     assert [job.returncode for job in jobs] == [0, 0], logs
-    for stage in ("world_model_stage", "proposer_stage"):
+    for stage in ("world_model_stage", "labels_stage", "proposer_stage"):
         trained = sum(log.count(f"stage {stage} in ") for log in logs)
         cached = sum(log.count(f"stage {stage}: cached") for log in logs)
         assert (trained, cached) == (1, 1), stage

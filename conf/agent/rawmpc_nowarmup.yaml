@@ -4,6 +4,7 @@ agent:
   name: rawmpc_nowarmup
   stages:
     - rawmpc_lit.stages.world_model.world_model_stage
+    - rawmpc_lit.stages.labels.labels_stage
     - rawmpc_lit.stages.proposer.proposer_stage
   build: rawmpc_lit.agents.loading.build_rawmpc
   replan_every: 1

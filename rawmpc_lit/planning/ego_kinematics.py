@@ -10,7 +10,7 @@ limit and ``EgoVehicle`` never reversing), at every simulation frame, with ``Dri
 controls (``a = friction (throttle a_max - brake b_max)``, ``delta = steer delta_max``).
 ``EgoKinematics`` integrates the same, frame by frame, for every candidate at once. It ignores
 collisions, which are the events' job. The proposer's labels are ranked with the same motion
-(``stages.proposer.collection_kinematics``), where the buffer was collected with one kinematics:
+(``stages.labels.collection_kinematics``), where the buffer was collected with one kinematics:
 its frames do not say which scenario or weather they were driven in.
 """
 
