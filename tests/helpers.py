@@ -1,4 +1,5 @@
-"""Shared helpers of the tests (real episodes, presets, killing or terminating a run midway)."""
+"""Shared helpers of the tests (real episodes, presets, a small buffer and world model, killing or
+terminating a run midway)."""
 
 from __future__ import annotations
 
@@ -19,9 +20,12 @@ from omegaconf import OmegaConf
 
 from rawmpc_lit import env_configs
 from rawmpc_lit.env import make_env
+from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
 from rawmpc_lit.env.raster import DEFAULT_SENSOR
+from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.lit.windows import drive_episode, episode_windows
-from rawmpc_lit.models.config import scale_preset as preset  # noqa: F401  (the tests use it)
+from rawmpc_lit.models.config import scale_preset as preset
+from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.paths import CONFIG_DIR
 
 SCALES = ("smoke", "laptop", "paper")
@@ -159,3 +163,35 @@ def edit_env_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, scenario: str
         node.config[key] = value
     OmegaConf.save(node, path)
     monkeypatch.setattr(env_configs, "CONFIG_DIR", conf)
+
+
+WEIGHTS = DEFAULT_EVENT_WEIGHTS
+"""Eq. 6's event weights λ by default."""
+
+
+def world_model() -> WorldModel:
+    """A smoke-scale world model, seeded, in eval mode."""
+    torch.manual_seed(0)
+    return WorldModel(preset("smoke")).eval()
+
+
+def buffer(episodes: int = 3, length: int = 12) -> ReplayBuffer:
+    """Episodes whose executed action at step ``t`` of episode ``e`` is ``(0, t/20, e/10)``; the
+    first one is a warm-up clip."""
+    rng = np.random.default_rng(0)
+    out = ReplayBuffer(capacity=100)
+    for e in range(episodes):
+        steps = np.arange(length)
+        actions = np.stack([np.zeros(length), steps / 20, np.full(length, e / 10)], axis=1)
+        out.add(
+            e,
+            {
+                "bev": rng.random((length, *BEV_SHAPE)).astype(np.float32),
+                "seg": np.zeros((length, 64, 64), dtype=np.uint8),
+                "ego": rng.normal(size=(length, 7)).astype(np.float32),
+                "events": np.zeros((length, 4), dtype=np.float32),
+                "actions": actions.astype(np.float32),
+            },
+            warmup=e == 0,
+        )
+    return out

@@ -6,8 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from helpers import BEV_SHAPE
-from test_proposer_data import WEIGHTS, buffer, world_model
+from helpers import BEV_SHAPE, WEIGHTS, buffer, world_model
 
 from rawmpc_lit.env.raster import DEFAULT_SENSOR
 from rawmpc_lit.lit import labelling

@@ -7,43 +7,11 @@ import lightning as L
 import numpy as np
 import pytest
 import torch
-from helpers import BEV_SHAPE, preset
+from helpers import BEV_SHAPE, WEIGHTS, buffer, world_model
 
-from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
 from rawmpc_lit.lit.labelling import label_states
 from rawmpc_lit.lit.proposer_data import LabelledBatches, ProposerDataModule, training_labels
 from rawmpc_lit.lit.proposer_module import ProposerModule
-from rawmpc_lit.lit.replay import ReplayBuffer
-from rawmpc_lit.models.world_model import WorldModel
-
-WEIGHTS = DEFAULT_EVENT_WEIGHTS
-
-
-def world_model() -> WorldModel:
-    torch.manual_seed(0)
-    return WorldModel(preset("smoke")).eval()
-
-
-def buffer(episodes: int = 3, length: int = 12) -> ReplayBuffer:
-    """Episodes whose executed action at step ``t`` of episode ``e`` is ``(0, t/20, e/10)``; the
-    first one is a warm-up clip."""
-    rng = np.random.default_rng(0)
-    out = ReplayBuffer(capacity=100)
-    for e in range(episodes):
-        steps = np.arange(length)
-        actions = np.stack([np.zeros(length), steps / 20, np.full(length, e / 10)], axis=1)
-        out.add(
-            e,
-            {
-                "bev": rng.random((length, *BEV_SHAPE)).astype(np.float32),
-                "seg": np.zeros((length, 64, 64), dtype=np.uint8),
-                "ego": rng.normal(size=(length, 7)).astype(np.float32),
-                "events": np.zeros((length, 4), dtype=np.float32),
-                "actions": actions.astype(np.float32),
-            },
-            warmup=e == 0,
-        )
-    return out
 
 
 def labelled(states: int = 8, num_samples: int = 6) -> dict[str, torch.Tensor]:
