@@ -37,8 +37,14 @@ def trained_run(cfg: DictConfig) -> Path | None:
         return None
     checkpoint = Path(cfg.checkpoint)
     if checkpoint.resolve() != Path(cfg.run_dir).resolve():
-        if not train.is_trained(cfg, checkpoint):
-            raise FileNotFoundError(f"{checkpoint} is not a finished {cfg.agent.name} run")
+        missing = train.missing_stages(cfg, checkpoint)
+        if missing:
+            raise FileNotFoundError(
+                f"{checkpoint} is not a finished {cfg.agent.name} run: it lacks "
+                f"{', '.join(missing)} (a run from before a stage existed lacks it too); train it "
+                "with python -m rawmpc_lit.train and that run's settings, which reuses the "
+                "stages it has from the stage cache"
+            )
         gone = sorted(p.name for p in checkpoint.iterdir() if p.is_symlink() and not p.exists())
         if gone:
             raise FileNotFoundError(

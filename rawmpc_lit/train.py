@@ -97,13 +97,12 @@ def link_files(source: Path, target: Path) -> None:
             link.symlink_to(item.resolve())
 
 
-def is_trained(cfg: DictConfig, run_dir: Path) -> bool:
-    """Whether ``run_dir`` holds a finished run of every training stage of ``cfg.agent``."""
+def missing_stages(cfg: DictConfig, run_dir: Path) -> list[str]:
+    """The training stages of ``cfg.agent`` that ``run_dir`` holds no finished run of (all of
+    them where it holds no ``summary.json``)."""
     summary_path = Path(run_dir) / "summary.json"
-    if not summary_path.exists():
-        return not cfg.agent.stages
-    done = json.loads(summary_path.read_text()).get("stages", {})
-    return all(stage_name(path) in done for path in cfg.agent.stages)
+    done = json.loads(summary_path.read_text()).get("stages", {}) if summary_path.exists() else {}
+    return [stage_name(path) for path in cfg.agent.stages if stage_name(path) not in done]
 
 
 def check_seed(cfg: DictConfig) -> None:

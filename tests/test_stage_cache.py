@@ -131,6 +131,25 @@ def test_evaluating_a_run_whose_stage_was_pruned_says_so(tmp_path) -> None:
         trained_run(cfg)
 
 
+def test_evaluating_a_run_that_lacks_a_stage_names_the_stage(tmp_path) -> None:
+    run_dir = tmp_path / "trained"  # e.g. trained before the labelling was a stage of its own
+    run_dir.mkdir()
+    (run_dir / "summary.json").write_text(
+        json.dumps({"stages": {"world_model_stage": {}, "proposer_stage": {}}})
+    )
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(config_name="evaluate", overrides=[f"checkpoint={run_dir}"])
+    with pytest.raises(
+        FileNotFoundError, match=r"not a finished rawmpc run: it lacks labels_stage \("
+    ):
+        trained_run(cfg)
+    (run_dir / "summary.json").unlink()
+    with pytest.raises(
+        FileNotFoundError, match="lacks world_model_stage, labels_stage, proposer_stage"
+    ):
+        trained_run(cfg)
+
+
 def test_the_command_lists_and_prunes(cache, capsys) -> None:
     assert stage_cache.main(["--cache-dir", str(cache), "list"]) == 0
     listed = capsys.readouterr().out
