@@ -1,7 +1,7 @@
 """RaWMPC's labelling stage, between the world model and the distillation (paper Sec. 3.3): the
 frozen world model ranks ``proposer.num_samples`` smooth candidates in each of
 ``proposer.states`` replay-buffer states, once. Its artifact: ``labels.pt``
-(``lit.proposer_data.label_states``); a killed stage goes on from ``labels.partial.pt``.
+(``lit.labelling.label_states``); a killed stage goes on from ``labels.partial.pt``.
 
 Its cache key holds only what ranks the candidates, so a proposer trained again with another
 loss, latent, K+, number of negatives or step budget reads the same labels instead of labelling
