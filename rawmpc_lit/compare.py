@@ -1,0 +1,113 @@
+"""Two sweep rows side by side, paired by seed, from any two results stores.
+
+``python -m rawmpc_lit.compare --a STORE RUN --b STORE RUN [--columns C ...]`` prints, for each
+column, each row's mean over its seeds [95% t-interval], ``a - b`` paired over their common
+seeds [95% interval] and the share of that difference's spread the routes' sampling explains
+(``report.route_share``). A ``RUN`` is ``<ablation>/<row>`` as the sweep names its runs
+(``quality/rawmpc``). This is the report's comparison for rows the ablation's claims do not
+pair: rows of two sweep directories (the same row under two command lines, say) or two rows of
+one store.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import pandas as pd
+
+from rawmpc_lit.eval.store import ResultStore
+from rawmpc_lit.eval.table import COLUMNS, RATES
+from rawmpc_lit.report import cell, difference, load_runs, route_share
+
+DEFAULT_COLUMNS = ("Collision", "CollisionPerKm", "OffRoad", "Stuck", "RC", "DS")
+
+
+def seed_runs(store: ResultStore, run: str) -> dict[int, pd.DataFrame]:
+    """Seed -> results of the sweep row ``run`` (``<ablation>/<row>``) in ``store``; a
+    ``ValueError`` names the rows the store holds where it has no such row."""
+    ablation, _, row = run.partition("/")
+    rows = load_runs(store, ablation)
+    if not row or row not in rows:
+        held = sorted(f"{a}/{r}" for a, r in runs_in(store))
+        raise ValueError(f"{store.path} holds no runs of {run!r}; it holds {held}")
+    return rows[row]
+
+
+def runs_in(store: ResultStore) -> set[tuple[str, str]]:
+    """The ``(ablation, row)`` pairs of a store's sweep runs (``<ablation>/<row>/seed<k>``)."""
+    names = store.current_frame().run_id.unique()
+    return {tuple(name.split("/")[:2]) for name in names if name.count("/") == 2}
+
+
+def _interval(mean: float, low: float, high: float, digits: int) -> str:
+    if not math.isfinite(mean):
+        return "–"
+    if not (math.isfinite(low) and math.isfinite(high)):
+        return f"{mean:.{digits}f}"
+    return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def comparison(
+    a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], columns: tuple[str, ...]
+) -> pd.DataFrame:
+    """One line per column: each row's cell over its seeds, ``a - b`` paired by seed and the
+    routes' share of that difference's spread; ``ValueError`` with fewer than two common seeds."""
+    common = sorted(set(a) & set(b))
+    if len(common) < 2:
+        raise ValueError(
+            f"pairing by seed needs two common seeds or more; a has {sorted(a)}, b {sorted(b)}"
+        )
+    a, b = {s: a[s] for s in common}, {s: b[s] for s in common}
+    lines = []
+    for column in columns:
+        digits = 2 if column in RATES else 1
+        share = route_share(a, b, column)
+        cells = [cell(runs, column) for runs in (a, b)]
+        lines.append(
+            {
+                "column": column,
+                **{
+                    side: _interval(c.mean, c.low, c.high, digits)
+                    for side, c in zip(("a", "b"), cells, strict=True)
+                },
+                "a - b, paired": _interval(*difference(a, b, column), digits),
+                "routes' share": f"{min(share, 1.0):.0%}" if math.isfinite(share) else "–",
+                "seeds": len(common),
+            }
+        )
+    return pd.DataFrame(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m rawmpc_lit.compare", description=__doc__)
+    for side in ("a", "b"):
+        parser.add_argument(f"--{side}", nargs=2, required=True, metavar=("STORE", "RUN"))
+    parser.add_argument(
+        "--columns",
+        nargs="+",
+        choices=[*COLUMNS, *RATES],
+        default=list(DEFAULT_COLUMNS),
+        metavar="C",
+    )
+    args = parser.parse_args(argv)
+    sides = []
+    for store_path, run in (args.a, args.b):
+        if not Path(store_path).exists():
+            parser.error(f"no results store at {store_path}")
+        try:
+            sides.append(seed_runs(ResultStore(store_path), run))
+        except ValueError as error:
+            parser.error(str(error))
+    try:
+        table = comparison(*sides, tuple(args.columns))
+    except ValueError as error:
+        parser.error(str(error))
+    print(f"a: {args.a[1]} ({args.a[0]})\nb: {args.b[1]} ({args.b[0]})\n")
+    print(table.to_markdown(index=False))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,46 @@
+"""Two sweep rows compared by seed across stores (``python -m rawmpc_lit.compare``)."""
+
+from __future__ import annotations
+
+import pytest
+
+from rawmpc_lit import compare
+from rawmpc_lit.eval.store import ResultStore, RouteKey
+
+
+def file_row(path, run: str, per_seed: dict[int, list[float]]) -> None:
+    """Routes of sweep row ``run`` (``<ablation>/<row>``): seed -> each route's driving score."""
+    store = ResultStore(path)
+    for seed, scores in per_seed.items():
+        for route, score in enumerate(scores):
+            key = RouteKey(f"{run}/seed{seed}", "rawmpc", "cfg", "highway", 10_000 + route)
+            store.add(key, {"driving_score": score, "collision": float(score < 50)})
+
+
+def test_rows_of_two_stores_are_paired_over_their_common_seeds(tmp_path, capsys) -> None:
+    a, b = tmp_path / "a.sqlite", tmp_path / "b.sqlite"
+    file_row(a, "quality/new", {0: [80, 40], 1: [60, 60], 2: [90, 90]})
+    file_row(b, "quality/old", {0: [70, 30], 1: [50, 50], 3: [0, 0]})  # seed 3: a has none
+    argv = ["--a", str(a), "quality/new", "--b", str(b), "quality/old", "--columns", "DS"]
+    assert compare.main([*argv, "Collision"]) == 0
+    out = capsys.readouterr().out
+    ds = next(line for line in out.splitlines() if line.startswith("| DS"))
+    # Seeds 0 and 1 only: a = 60, 60 against b = 50, 50, a gain of 10 on each seed.
+    assert "| 60.0 [60.0, 60.0] " in ds and "| 50.0 [50.0, 50.0] " in ds
+    assert "| 10.0 [10.0, 10.0] " in ds and ds.rstrip().endswith("2 |")
+    collision = next(line for line in out.splitlines() if line.startswith("| Collision "))
+    assert "| 25.0 [" in collision and "| 0.0 [0.0, 0.0] " in collision  # 50, 0 % each
+
+
+def test_the_command_names_what_it_cannot_compare(tmp_path, capsys) -> None:
+    a = tmp_path / "a.sqlite"
+    file_row(a, "quality/new", {0: [80], 1: [60]})
+    file_row(a, "quality/one_seed", {0: [80]})
+    for argv, says in (
+        (["--b", str(a), "quality/old"], "holds no runs of 'quality/old'; it holds ["),
+        (["--b", str(tmp_path / "none.sqlite"), "quality/new"], "no results store at"),
+        (["--b", str(a), "quality/one_seed"], "two common seeds or more"),
+    ):
+        with pytest.raises(SystemExit):
+            compare.main(["--a", str(a), "quality/new", *argv])
+        assert says in capsys.readouterr().err
