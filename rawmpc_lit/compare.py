@@ -18,7 +18,7 @@ from pathlib import Path
 import pandas as pd
 
 from rawmpc_lit.eval.store import ResultStore
-from rawmpc_lit.eval.table import COLUMNS, RATES
+from rawmpc_lit.eval.table import RATES, add_columns_option, interval_text
 from rawmpc_lit.report import cell, difference, load_runs, route_share
 
 DEFAULT_COLUMNS = ("Collision", "CollisionPerKm", "OffRoad", "Stuck", "RC", "DS")
@@ -41,14 +41,6 @@ def runs_in(store: ResultStore) -> set[tuple[str, str]]:
     return {tuple(name.split("/")[:2]) for name in names if name.count("/") == 2}
 
 
-def _interval(mean: float, low: float, high: float, digits: int) -> str:
-    if not math.isfinite(mean):
-        return "–"
-    if not (math.isfinite(low) and math.isfinite(high)):
-        return f"{mean:.{digits}f}"
-    return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
-
-
 def comparison(
     a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], columns: tuple[str, ...]
 ) -> pd.DataFrame:
@@ -69,10 +61,10 @@ def comparison(
             {
                 "column": column,
                 **{
-                    side: _interval(c.mean, c.low, c.high, digits)
+                    side: interval_text(c.mean, c.low, c.high, digits)
                     for side, c in zip(("a", "b"), cells, strict=True)
                 },
-                "a - b, paired": _interval(*difference(a, b, column), digits),
+                "a - b, paired": interval_text(*difference(a, b, column), digits),
                 "routes' share": f"{min(share, 1.0):.0%}" if math.isfinite(share) else "–",
                 "seeds": len(common),
             }
@@ -84,13 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rawmpc_lit.compare", description=__doc__)
     for side in ("a", "b"):
         parser.add_argument(f"--{side}", nargs=2, required=True, metavar=("STORE", "RUN"))
-    parser.add_argument(
-        "--columns",
-        nargs="+",
-        choices=[*COLUMNS, *RATES],
-        default=list(DEFAULT_COLUMNS),
-        metavar="C",
-    )
+    add_columns_option(parser, DEFAULT_COLUMNS)
     args = parser.parse_args(argv)
     sides = []
     for store_path, run in (args.a, args.b):

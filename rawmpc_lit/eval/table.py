@@ -120,14 +120,25 @@ def summarize(frame: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def cell(row: pd.Series, column: str, digits: int = 1) -> str:
-    mean = row.get(f"{column}/mean", math.nan)
+def interval_text(mean: float, low: float, high: float, digits: int = 1) -> str:
+    """``mean [low, high]``; the mean alone without an interval, ``–`` without a mean."""
     if not np.isfinite(mean):
         return "–"
-    low, high = row.get(f"{column}/low", math.nan), row.get(f"{column}/high", math.nan)
     if not (np.isfinite(low) and np.isfinite(high)):
         return f"{mean:.{digits}f}"
     return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def cell(row: pd.Series, column: str, digits: int = 1) -> str:
+    stats = (row.get(f"{column}/{stat}", math.nan) for stat in ("mean", "low", "high"))
+    return interval_text(*stats, digits)
+
+
+def add_columns_option(parser: argparse.ArgumentParser, default: tuple[str, ...]) -> None:
+    """``--columns C ...``: any of ``COLUMNS`` and ``RATES``."""
+    parser.add_argument(
+        "--columns", nargs="+", choices=[*COLUMNS, *RATES], default=list(default), metavar="C"
+    )
 
 
 DEFAULT_COLUMNS = ("DS", "SR", "Efficiency", "Comfortness", "RC", "PDMS")
@@ -152,13 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--results", type=Path, default=Path("outputs/results.sqlite"))
     parser.add_argument("--agents", nargs="*", help="only these agents (default: all)")
     parser.add_argument("--scenarios", nargs="*", help="only these scenarios (default: all)")
-    parser.add_argument(
-        "--columns",
-        nargs="+",
-        choices=[*COLUMNS, *RATES],
-        default=list(DEFAULT_COLUMNS),
-        metavar="C",
-    )
+    add_columns_option(parser, DEFAULT_COLUMNS)
     args = parser.parse_args(argv)
     if not args.results.exists():
         parser.error(f"no results store at {args.results}; run python -m rawmpc_lit.evaluate first")
