@@ -66,6 +66,76 @@ def test_missing_event_weight_is_rejected() -> None:
         )
 
 
+def late_crash_rollout(h: int = 10) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Goal, positions and events of two candidates over ``h`` steps: the first drives 12 m a
+    step and hits a barrier at step 5 (and, as the kinematic ego does, drives on through it);
+    the second drives 8 m a step and meets nothing."""
+    goal = torch.tensor([[1000.0, 0.0]])
+    k = torch.arange(1, h + 1, dtype=torch.float32)
+    positions = torch.zeros(1, 2, h, 2)
+    positions[0, 0, :, 0], positions[0, 1, :, 0] = 12.0 * k, 8.0 * k
+    events = torch.zeros(1, 2, h, len(EVENT_TYPES))
+    events[0, 0, 4, EVENT_TYPES.index("collision_static")] = 1.0
+    return goal, positions, events
+
+
+def test_terminal_event_stays_once_met_and_stops_the_progress() -> None:
+    goal, positions, events = late_crash_rollout()
+    eta = horizon_weights(10)
+    plain = risk_aware_cost(goal, positions, events, WEIGHTS)
+    ended = risk_aware_cost(goal, positions, events, WEIGHTS, terminal=["collision_static"])
+    # Plain Eq. 6: the hit costs lambda * eta_5 once, the 12 m steps after it count in full.
+    assert plain.terms["collision_static"][0, 0].item() == pytest.approx(30.0 / 8)
+    assert plain.terms["progress"][0, 0].item() == pytest.approx(-12.0 * eta.sum().item())
+    # Terminal: the hit stays for steps 5..10 and only steps 1..4 make progress.
+    assert ended.terms["collision_static"][0, 0].item() == pytest.approx(30.0 * 6 / 8)
+    assert ended.terms["progress"][0, 0].item() == pytest.approx(-12.0 * eta[:4].sum().item())
+    # The candidate that meets nothing costs the same either way.
+    assert ended.total[0, 1].item() == pytest.approx(plain.total[0, 1].item())
+    assert plain.total[0].argmin().item() == 0 and ended.total[0].argmin().item() == 1
+
+
+def test_terminal_probabilities_accumulate_as_survival() -> None:
+    goal = torch.tensor([[100.0, 0.0]])
+    positions = torch.tensor([[[[2.0 * k, 0.0] for k in range(1, 4)]]])
+    events = torch.zeros(1, 1, 3, len(EVENT_TYPES))
+    j = EVENT_TYPES.index("collision_vehicle")
+    events[0, 0, :, j] = torch.tensor([0.5, 0.5, 0.0])
+    cost = risk_aware_cost(goal, positions, events, WEIGHTS, terminal=["collision_vehicle"])
+    torch.testing.assert_close(
+        cost.per_step["collision_vehicle"][0, 0], 30.0 * torch.tensor([0.5, 0.75, 0.75])
+    )
+    torch.testing.assert_close(
+        cost.per_step["progress"][0, 0], -2.0 * torch.tensor([0.5, 0.25, 0.25])
+    )
+
+
+def test_terminal_cost_bounds_the_plain_one_and_is_unchanged_without_events() -> None:
+    torch.manual_seed(0)
+    goal = torch.randn(4, 2) * 50
+    positions = torch.cumsum(torch.rand(4, 6, 8, 2) * 5, dim=2)
+    events = torch.rand(4, 6, 8, len(EVENT_TYPES))
+    names = ["collision_vehicle", "collision_static"]
+    plain = risk_aware_cost(goal, positions, events, WEIGHTS)
+    ended = risk_aware_cost(goal, positions, events, WEIGHTS, terminal=names)
+    for name in names:  # F_k >= E_k: an event that ends the route never costs less
+        assert (ended.per_step[name] >= plain.per_step[name] - 1e-6).all()
+    # progress is shrunk towards zero, never past it or enlarged
+    assert (ended.per_step["progress"].abs() <= plain.per_step["progress"].abs() + 1e-6).all()
+    assert (ended.per_step["progress"] * plain.per_step["progress"] >= 0).all()
+    quiet = torch.zeros_like(events)
+    torch.testing.assert_close(
+        risk_aware_cost(goal, positions, quiet, WEIGHTS, terminal=names).total,
+        risk_aware_cost(goal, positions, quiet, WEIGHTS).total,
+    )
+
+
+def test_unknown_terminal_event_is_rejected() -> None:
+    goal, positions, events = late_crash_rollout()
+    with pytest.raises(ValueError, match="terminal events"):
+        risk_aware_cost(goal, positions, events, WEIGHTS, terminal=["crash"])
+
+
 class FixedPredictor:
     """A predictor that returns a given rollout (to test the controller alone)."""
 
@@ -166,6 +236,23 @@ def test_planner_config_sets_the_switches_and_checks_candidate_shapes() -> None:
     assert controller.plan(None, torch.rand(1, n, h, 3)).index.shape == (1,)
     with pytest.raises(ValueError, match="N=3 candidates of H=5"):
         controller.plan(None, torch.rand(1, 4, h, 3))
+
+
+def test_planner_config_names_the_events_that_end_a_route() -> None:
+    from hydra import compose, initialize_config_dir
+
+    from rawmpc_lit.paths import CONFIG_DIR
+
+    overrides = ["terminal_events=[collision_vehicle,collision_static]"]
+    with initialize_config_dir(config_dir=str(CONFIG_DIR / "planner"), version_base="1.3"):
+        paper = compose(config_name="default", overrides=["num_candidates=2"])
+        ended = compose(config_name="default", overrides=["num_candidates=2", *overrides])
+    goal, positions, events = late_crash_rollout()
+    predictor = FixedPredictor(positions, events)
+    predictor.goal = lambda context: goal
+    candidates = torch.rand(1, 2, 10, 3)
+    assert PredictiveController.from_config(predictor, paper).plan(None, candidates).index == 0
+    assert PredictiveController.from_config(predictor, ended).plan(None, candidates).index == 1
 
 
 def test_learned_predictor_can_decode_the_predicted_segmentation() -> None:

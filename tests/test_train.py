@@ -82,6 +82,9 @@ def test_smoke_training_leaves_checkpoints_that_load_and_drive(tmp_path) -> None
     assert [type(c) for c in checked_random.controller.predictor.checks] == [VehicleCheck]
     assert not isinstance(agent.controller.predictor, CheckedPredictor)  # the paper's default
     assert rawmpc_agent(run_dir, kinematic_ego=True).controller.predictor.kinematic_ego
+    ended = rawmpc_agent(run_dir, terminal_events=["collision_static"])
+    assert ended.controller.terminal_events == ("collision_static",)
+    assert agent.controller.terminal_events == ()  # the paper's default
     with pytest.raises(ValueError, match="random_candidates must be >= 0"):
         rawmpc_agent(run_dir, random_candidates=-1)
     # The selection check reads a trained run: steps 0 and 2 of one route, as JSON.
@@ -205,6 +208,9 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     assert kinematic["world_model_stage"] == base["world_model_stage"]
     assert kinematic["labels_stage"] != base["labels_stage"]
     assert kinematic["proposer_stage"] != base["proposer_stage"]
+    ended = dirs("planner.terminal_events=[collision_vehicle,collision_static]")
+    assert ended["world_model_stage"] != base["world_model_stage"]  # the interaction ranks with it
+    assert ended["labels_stage"] != base["labels_stage"]
     horizon = dirs("planner.horizon=5")  # the world model trains on H-step windows
     assert horizon["world_model_stage"] != base["world_model_stage"]
     assert dirs("agent=mbrl")["world_model_stage"] == base["world_model_stage"]

@@ -6,6 +6,7 @@ proposal_temperature: 1.0  # scales the prior's std the proposals are drawn with
 action_selection: true  # false: execute the proposal directly (Table 4, last row)
 map_check: false        # ours (false: the paper's): raise the predicted static-collision and off-road risk to what the current frame's map shows of each predicted path
 vehicle_check: false    # ours (false: the paper's): raise the predicted vehicle-collision risk where the path meets the current frame's vehicles moved on at their velocity
+terminal_events: []     # ours ([]: the paper's): events that end a route (here collision_vehicle, collision_static); in the cost they stay once met and stop the rollout's progress counting
 kinematic_ego: false    # ours (false: the paper's): the ego's predicted motion from its known kinematics (the scenario's bicycle model and actuator limits), not the world model's (the proposer's labels are ranked with it too)
 event_weights:          # lambda_j (paper: off-road 10, rule 15, collisions 30; planner=highway_scale: x 3)
   collision_vehicle: 30.0

@@ -16,7 +16,7 @@ actions, a risky and a safer one: what tells the event head *which* action colli
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -43,11 +43,13 @@ class RiskAwareInteraction:
         sampler: CandidateSampler | None = None,
         seed: int = 0,
         branch_probability: float = 0.0,
+        terminal_events: Sequence[str] = (),
     ) -> None:
         if not 0.0 <= branch_probability <= 1.0:
             raise ValueError(f"branch_probability must be in [0, 1], got {branch_probability}")
         self.predictor = LearnedPredictor(model)
         self.weights = dict(weights)
+        self.terminal_events = tuple(terminal_events)
         self.horizon, self.num_samples, self.sampling = horizon, num_samples, sampling
         self.schedule = schedule or EpsilonSchedule()
         self.selection = selection or SoftSelection()
@@ -104,7 +106,13 @@ class RiskAwareInteraction:
                 history, torch.from_numpy(candidates[ranked])
             )
             goal = self.predictor.goal(history)
-            cost = risk_aware_cost(goal, prediction.displacement, prediction.events, self.weights)
+            cost = risk_aware_cost(
+                goal,
+                prediction.displacement,
+                prediction.events,
+                self.weights,
+                terminal=self.terminal_events,
+            )
             costs[ranked] = cost.total.numpy()
         for row, (env, mode) in enumerate(zip(envs, modes, strict=True)):
             degenerate = self.sampler.degenerate(candidates[row])

@@ -47,6 +47,7 @@ def _agent(
         replan_every,
         checks=checks,
         kinematic_ego=p.get("kinematic_ego", False),
+        terminal_events=p.get("terminal_events", ()),
     )
 
 

@@ -9,7 +9,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -43,11 +43,12 @@ class OracleAgent:
         num_candidates: int,
         replan_every: int = 1,
         seed: int = 0,
+        terminal_events: Sequence[str] = (),
     ) -> None:
         if not 1 <= replan_every <= horizon:
             raise ValueError(f"replan_every must be in [1, horizon={horizon}], got {replan_every}")
         self.controller = PredictiveController(
-            OraclePredictor(), weights, True, horizon, num_candidates
+            OraclePredictor(), weights, True, horizon, num_candidates, terminal_events
         )
         self.replan_every = replan_every
         self.sampler, self.rng = CandidateSampler(), np.random.default_rng(seed)
@@ -76,5 +77,10 @@ def build_idm(cfg: DictConfig, run_dir: Path | None) -> IDMAgent:
 def build_oracle(cfg: DictConfig, run_dir: Path | None) -> OracleAgent:
     p = cfg.planner
     return OracleAgent(
-        dict(p.event_weights), p.horizon, p.num_candidates, cfg.agent.replan_every, cfg.seed
+        dict(p.event_weights),
+        p.horizon,
+        p.num_candidates,
+        cfg.agent.replan_every,
+        cfg.seed,
+        tuple(p.get("terminal_events", ())),
     )

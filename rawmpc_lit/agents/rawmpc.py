@@ -32,7 +32,8 @@ class PlanningAgent:
     (ours), the world model's event predictions are raised to what the current frame shows of
     each predicted path (``planning.checked``: the map, the vehicles); with ``kinematic_ego``
     (ours) the ego's predicted motion is its known kinematics', read from the scenario at
-    ``reset``."""
+    ``reset``; ``terminal_events`` (ours) are the events that end a route in the cost
+    (``planning.cost.risk_aware_cost``)."""
 
     env_config: Mapping[str, Any] = {}
 
@@ -47,6 +48,7 @@ class PlanningAgent:
         replan_every: int = 1,
         checks: Sequence[PathCheck] = (),
         kinematic_ego: bool = False,
+        terminal_events: Sequence[str] = (),
     ) -> None:
         if not 1 <= replan_every <= horizon:
             raise ValueError(f"replan_every must be in [1, horizon={horizon}], got {replan_every}")
@@ -56,6 +58,7 @@ class PlanningAgent:
             action_selection,
             horizon,
             num_candidates,
+            terminal_events,
         )
         self.proposals = proposals
         self.replan_every = replan_every

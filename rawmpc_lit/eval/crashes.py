@@ -39,6 +39,7 @@ from rawmpc_lit.eval import runner
 from rawmpc_lit.eval.selection import (
     SOURCES,
     Probe,
+    add_terminal_events_option,
     emit_json,
     joined,
     json_ready,
@@ -86,11 +87,13 @@ def probe_before_collision(
     offsets: Sequence[int],
     random_source: Proposals,
     weights: Mapping[str, float],
+    terminal_events: Sequence[str] = (),
 ) -> dict[int, dict[str, Probe]]:
     """Drive ``agent`` in ``env`` (the scenario the route was driven in) on the route of
     ``route_seed`` along its saved ``actions`` ``(T, 3)``, which ended in a collision, and probe
     the state ``s`` steps before the colliding step for each ``s`` of ``offsets`` (``1 <= s <=
-    T``; larger ones are skipped): ``{s: {source: probe}}``. A replay whose actions or ending
+    T``; larger ones are skipped), scored with ``weights`` and ``terminal_events``:
+    ``{s: {source: probe}}``. A replay whose actions or ending
     differ from the saved ones is a ``ValueError``."""
     if not isinstance(agent, PlanningAgent):
         raise TypeError(f"only a planning agent's candidates can be probed, not {type(agent)}")
@@ -111,8 +114,8 @@ def probe_before_collision(
                 f"({action.tolist()} against {saved.tolist()}): not the agent it was driven with"
             )
         if step in at_step:
-            own = probe_state(agent, env, agent.last_plan.candidates, weights)
-            other = probe_state(agent, env, random_source(obs), weights)
+            own = probe_state(agent, env, agent.last_plan.candidates, weights, terminal_events)
+            other = probe_state(agent, env, random_source(obs), weights, terminal_events)
             probes[at_step[step]] = {"proposals": own, "random": other, "both": joined(own, other)}
         obs, _, terminated, truncated, info = env.step(action)
         if (terminated or truncated) and step < steps - 1:
@@ -130,10 +133,12 @@ def probe_evaluation(
     routes: list[CollidedRoute],
     offsets: Sequence[int],
     progress: bool = True,
+    terminal_events: Sequence[str] | None = None,
 ) -> dict[int, list[dict[str, Probe]]]:
     """Every collided route of ``routes`` (``collided_routes``) replayed with the agent of the
     evaluation config ``cfg`` (trained run ``run_dir``) and probed: ``{s: [{source: probe}]}``,
-    one entry per route collided ``s`` or more steps after its start."""
+    one entry per route collided ``s`` or more steps after its start. The candidates are scored
+    with the agent's cost, or with ``terminal_events`` instead of its own if given."""
     planner = OmegaConf.to_container(cfg.planner, resolve=True)
     found: dict[int, list[dict[str, Probe]]] = {s: [] for s in offsets}
     for scenario, seed, actions in tqdm(routes, desc="collisions", disable=not progress):
@@ -141,7 +146,14 @@ def probe_evaluation(
         env = runner.scenario_env(cfg, scenario, agent.env_config, expert=False)
         source = random_proposals(planner["num_candidates"], planner["horizon"], seed)
         probes = probe_before_collision(
-            agent, env, seed, actions, offsets, source, planner["event_weights"]
+            agent,
+            env,
+            seed,
+            actions,
+            offsets,
+            source,
+            planner["event_weights"],
+            planner.get("terminal_events", ()) if terminal_events is None else terminal_events,
         )
         for s, probe in probes.items():
             found[s].append(probe)
@@ -168,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         default=[1, 2, 4, 6],
         help="policy steps before the collision at which to probe (default: 1 2 4 6)",
     )
+    add_terminal_events_option(parser)
     parser.add_argument("--out", type=Path, help="also write the JSON here")
     args = parser.parse_args(argv)
     if min(args.before) < 1:
@@ -184,7 +197,9 @@ def main(argv: list[str] | None = None) -> int:
             )
         routes = collided_routes(eval_dir, args.scenario)
         print(f"{eval_dir}: {len(routes)} routes ended in a collision")
-        per_run[str(eval_dir)] = probe_evaluation(cfg, run_dir, routes, args.before)
+        per_run[str(eval_dir)] = probe_evaluation(
+            cfg, run_dir, routes, args.before, terminal_events=args.terminal_events
+        )
     out: dict = {"runs": {}, "pooled": {}, "over_runs": {}}
     for s in args.before:
         runs = {run: scores(found[s]) for run, found in per_run.items()}

@@ -51,7 +51,7 @@ from __future__ import annotations
 
 import argparse
 import json
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
@@ -155,13 +155,20 @@ def source_scores(probe: Probe) -> dict[str, float]:
 
 
 def probe_state(
-    agent: PlanningAgent, env, candidates: torch.Tensor, weights: Mapping[str, float]
+    agent: PlanningAgent,
+    env,
+    candidates: torch.Tensor,
+    weights: Mapping[str, float],
+    terminal_events: Sequence[str] = (),
 ) -> Probe:
     """The probe of ``candidates`` ``(1, M, H, 3)`` from the agent's last planning context (the
-    state ``env`` is in)."""
-    learned = PredictiveController(agent.controller.predictor, weights)
+    state ``env`` is in), scored with ``weights`` and ``terminal_events`` (Eq. 6)."""
+    learned = PredictiveController(
+        agent.controller.predictor, weights, terminal_events=terminal_events
+    )
     predicted = learned.plan(agent.last_context, candidates)
-    simulated = PredictiveController(OraclePredictor(), weights).plan(env, candidates)
+    oracle = PredictiveController(OraclePredictor(), weights, terminal_events=terminal_events)
+    simulated = oracle.plan(env, candidates)
     events = simulated.prediction.events[0][..., COLLISION_COLUMNS]
     return Probe(
         predicted.cost,
@@ -212,6 +219,7 @@ def probe_run(
     every: int = 2,
     max_steps: int = 80,
     progress: bool = True,
+    terminal_events: Sequence[str] = (),
 ) -> dict[str, dict[str, float]]:
     """Drive ``agent`` from each route seed of each env for at most ``max_steps`` steps
     (stopping where the episode ends) and probe every ``every``-th state; the metrics per source,
@@ -231,7 +239,8 @@ def probe_run(
             if step % every == 0:
                 sources = {"proposals": agent.last_plan.candidates, "random": random_source(obs)}
                 for name, candidates in sources.items():
-                    found[name].append(probe_state(agent, env, candidates, weights))
+                    probe = probe_state(agent, env, candidates, weights, terminal_events)
+                    found[name].append(probe)
                 found["both"].append(joined(found["proposals"][-1], found["random"][-1]))
             obs, _, terminated, truncated, info = env.step(action)
             bar.update()
@@ -298,6 +307,26 @@ def event_weights(items: Iterable[str]) -> dict[str, float]:
     return weights
 
 
+def add_terminal_events_option(parser: argparse.ArgumentParser) -> None:
+    """``--terminal-events``: the events that end a route in the scoring cost."""
+    parser.add_argument(
+        "--terminal-events",
+        nargs="*",
+        choices=EVENT_TYPES,
+        metavar="EVENT",
+        help="events that end a route in the scoring cost (planning.cost.risk_aware_cost; "
+        "default: the agent's planner.terminal_events; with no name, none)",
+    )
+
+
+def scoring_terminal_events(args: argparse.Namespace, planner: Mapping) -> tuple[str, ...]:
+    """``--terminal-events`` if given, else the planner's ``terminal_events`` (none in a run
+    config from before them)."""
+    if args.terminal_events is not None:
+        return tuple(args.terminal_events)
+    return tuple(planner.get("terminal_events", ()))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m rawmpc_lit.eval.selection", description=__doc__
@@ -318,6 +347,7 @@ def main(argv: list[str] | None = None) -> int:
         metavar="NAME=VALUE",
         help=f"an event's weight in the scoring cost (events: {', '.join(EVENT_TYPES)})",
     )
+    add_terminal_events_option(parser)
     parser.add_argument("--out", type=Path, help="also write the JSON here")
     args = parser.parse_args(argv)
     try:
@@ -343,6 +373,7 @@ def main(argv: list[str] | None = None) -> int:
             {**planner["event_weights"], **overrides},
             args.every,
             args.max_steps,
+            terminal_events=scoring_terminal_events(args, planner),
         )
     emit_json(
         {"runs": json_ready(per_run), "over_runs": over_runs(list(per_run.values()))}, args.out

@@ -43,19 +43,24 @@ def ranked_candidates(
     candidates: torch.Tensor,
     checks: Sequence[PathCheck] = (),
     kinematics: EgoKinematics | None = None,
+    terminal_events: Sequence[str] = (),
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """``candidates`` ``(B, N, H, 3)`` ordered by the frozen world model's risk-aware cost (Eq. 6)
     from ``history``, cheapest first, and those costs ``(B, N)``: the cost the agent plans with,
-    its ``checks`` (``planning.checked``) included and, given ``kinematics``, the ego's motion
-    from them instead of the model (``planner.kinematic_ego``)."""
+    its ``checks`` (``planning.checked``) and ``terminal_events`` included and, given
+    ``kinematics``, the ego's motion from them instead of the model (``planner.kinematic_ego``)."""
     predictor = world_model_predictor(world_model, checks, kinematics is not None, kinematics)
     prediction = predictor.predict_candidates(history, candidates)
     costs = risk_aware_cost(
-        predictor.goal(history), prediction.displacement, prediction.events, weights
+        predictor.goal(history),
+        prediction.displacement,
+        prediction.events,
+        weights,
+        terminal=terminal_events,
     ).total
     costs, order = torch.sort(costs, dim=1)
     rows = torch.arange(candidates.shape[0], device=costs.device)[:, None]
-    return candidates[rows, order], costs.clone()
+    return candidates[rows, order], costs
 
 
 def label_states(
@@ -72,6 +77,7 @@ def label_states(
     checks: Sequence[PathCheck] = (),
     kinematics: EgoKinematics | None = None,
     partial: Path | None = None,
+    terminal_events: Sequence[str] = (),
 ) -> dict[str, torch.Tensor]:
     """``states`` states drawn uniformly from ``buffer`` (every frame, its history padded as the
     agent's is), each with its labels: the ``frame`` ``(S,)``, the buffer slot of its current
@@ -117,6 +123,7 @@ def label_states(
                 torch.from_numpy(candidates).to(device),
                 checks,
                 kinematics,
+                terminal_events,
             )
             labels = {"plans": plans.cpu(), "costs": costs.cpu()}
         chunks.append({"frame": window["slot"][:, h - 1], **labels})

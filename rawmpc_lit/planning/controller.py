@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -47,6 +47,7 @@ class PredictiveController:
         action_selection: bool = True,
         horizon: int | None = None,
         num_candidates: int | None = None,
+        terminal_events: Collection[str] = (),
     ) -> None:
         for name, value in (("horizon", horizon), ("num_candidates", num_candidates)):
             if value is not None and value < 1:
@@ -56,6 +57,7 @@ class PredictiveController:
         self.action_selection = action_selection
         self.horizon = horizon
         self.num_candidates = num_candidates
+        self.terminal_events = tuple(terminal_events)
 
     @classmethod
     def from_config(cls, predictor: Predictor, cfg: Mapping) -> PredictiveController:
@@ -66,6 +68,7 @@ class PredictiveController:
             action_selection=cfg["action_selection"],
             horizon=cfg["horizon"],
             num_candidates=cfg["num_candidates"],
+            terminal_events=cfg.get("terminal_events", ()),
         )
 
     def plan(self, context: object, candidates: torch.Tensor) -> Plan:
@@ -80,7 +83,11 @@ class PredictiveController:
             )
         prediction = self.predictor.predict_candidates(context, candidates)
         cost = risk_aware_cost(
-            self.predictor.goal(context), prediction.displacement, prediction.events, self.weights
+            self.predictor.goal(context),
+            prediction.displacement,
+            prediction.events,
+            self.weights,
+            terminal=self.terminal_events,
         )
         if self.action_selection:
             index = torch.argmin(cost.total, dim=1)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 
 import torch
@@ -38,24 +38,46 @@ class CostBreakdown:
     per_step: dict[str, torch.Tensor]
 
 
+def ended_by_step(events: torch.Tensor) -> torch.Tensor:
+    """``F_k = 1 - prod_{i<=k} (1 - E_i)`` along the horizon (dim -1): the probability that an
+    event that ends the route has happened by step ``k``, from its per-step probabilities."""
+    return 1.0 - torch.cumprod(1.0 - events.clamp(0.0, 1.0), dim=-1)
+
+
 def risk_aware_cost(
     goal: torch.Tensor,
     positions: torch.Tensor,
     events: torch.Tensor,
     weights: Mapping[str, float],
     event_types: Sequence[str] = EVENT_TYPES,
+    terminal: Collection[str] = (),
 ) -> CostBreakdown:
     """Eq. 6, ``C = sum_k eta_k (-D_k + sum_j lambda_j E_kj)``.
 
     ``goal`` ``(B, 2)``; ``positions`` ``(B, N, H, 2)``; ``events`` ``(B, N, H, alpha)``
     probabilities in ``event_types`` order; ``weights`` the ``lambda_j`` by event name.
+
+    ``terminal`` (ours; empty: the paper's) names events that end the route, as a collision
+    ends one here: a rollout that meets one stays ended. Such an event's ``E_kj`` becomes
+    ``ended_by_step``'s ``F_kj``, and ``D_k`` counts only if no terminal event has happened by
+    step ``k``: ``D_k prod_{j in terminal} (1 - F_kj)``. Without it a collision late in the
+    horizon costs ``lambda_j / 8`` once, and the rollout's progress past it counts in full.
     """
     missing = set(event_types) - set(weights)
     if missing:
         raise ValueError(f"no cost weight for events {sorted(missing)}")
+    unknown = set(terminal) - set(event_types)
+    if unknown:
+        raise ValueError(f"terminal events {sorted(unknown)} are not among {list(event_types)}")
     eta = horizon_weights(positions.shape[-2], positions.device)
-    per_step = {"progress": -progress(goal[:, None], positions)}
+    gained = progress(goal[:, None], positions)
+    per_step: dict[str, torch.Tensor] = {}
     for j, name in enumerate(event_types):
-        per_step[name] = weights[name] * events[..., j]
+        probability = events[..., j]
+        if name in terminal:
+            probability = ended_by_step(probability)
+            gained = gained * (1.0 - probability)
+        per_step[name] = weights[name] * probability
+    per_step = {"progress": -gained, **per_step}
     terms = {name: (eta * value).sum(-1) for name, value in per_step.items()}
     return CostBreakdown(total=sum(terms.values()), terms=terms, per_step=per_step)

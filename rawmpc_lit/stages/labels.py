@@ -67,6 +67,7 @@ def trainer_device(cfg: DictConfig) -> torch.device:
     "trainer",
     "planner.horizon",
     "planner.event_weights",
+    "planner.terminal_events",
     "planner.map_check",
     "planner.vehicle_check",
     "planner.kinematic_ego",
@@ -78,7 +79,8 @@ def trainer_device(cfg: DictConfig) -> torch.device:
 def labels_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """The proposer's pseudo-labels (Sec. 3.3): ``proposer.states`` buffer states, each with
     ``proposer.num_samples`` candidates ranked by the cost the agent plans with
-    (``planner.map_check``, ``planner.vehicle_check`` and ``planner.kinematic_ego`` included);
+    (``planner.map_check``, ``planner.vehicle_check``, ``planner.kinematic_ego`` and
+    ``planner.terminal_events`` included);
     ``expert``: warm-up windows and the driver's executed actions."""
     p, partial = cfg.proposer, run_dir / "labels.partial.pt"
     labels = label_states(
@@ -94,6 +96,7 @@ def labels_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         checks=path_checks(cfg.planner, env_configs.sensor(cfg), env_configs.step_seconds(cfg)),
         kinematics=collection_kinematics(cfg) if cfg.planner.get("kinematic_ego") else None,
         partial=partial,
+        terminal_events=tuple(cfg.planner.get("terminal_events", ())),
     )
     save_whole(labels, run_dir / "labels.pt")
     partial.unlink(missing_ok=True)

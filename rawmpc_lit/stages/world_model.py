@@ -57,6 +57,7 @@ def interaction_policy(cfg: DictConfig, module: WorldModelModule) -> RiskAwareIn
         selection=SoftSelection(t.k, t.tau_good, t.tau_bad),
         seed=cfg.seed + module.current_epoch,
         branch_probability=t.branch_rate,
+        terminal_events=tuple(cfg.planner.get("terminal_events", ())),
     )
 
 
@@ -110,7 +111,16 @@ def train_world_model(
     return {"collected": data.collected, "modes": collection.modes}
 
 
-@stage("env", "model", "train", "trainer", "planner.horizon", "planner.event_weights", "seed")
+@stage(
+    "env",
+    "model",
+    "train",
+    "trainer",
+    "planner.horizon",
+    "planner.event_weights",
+    "planner.terminal_events",
+    "seed",
+)
 def world_model_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Warm-up clips, then risk-aware interactive training of the world model (Sec. 3.2)."""
     return train_world_model(cfg, run_dir, data_module(cfg))
