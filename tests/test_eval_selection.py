@@ -122,6 +122,19 @@ def test_the_simulator_labels_the_candidate_that_runs_into_the_car_ahead() -> No
     assert true.total.shape == predicted.total.shape == (1, 2)
     assert true.terms["collision_vehicle"][0, 0] > 0 and true.terms["collision_vehicle"][0, 1] == 0
     assert env.unwrapped.vehicle.crashed is False  # the live scenario is untouched
+    # Scored with the collision as route-ending, the crash costs more and nothing else changes.
+    ended = probe_state(planner, env, candidates[None].float(), WEIGHTS, ["collision_vehicle"])
+    assert ended.collides.tolist() == [True, False]
+    assert ended.true.terms["collision_vehicle"][0, 0] > true.terms["collision_vehicle"][0, 0]
+    assert ended.true.total[0, 1] == pytest.approx(true.total[0, 1].item())
+
+
+def test_scoring_terminal_events_take_the_override_else_the_planners() -> None:
+    planner = {"terminal_events": ["collision_static"]}
+    assert selection.scoring_terminal_events(None, planner) == ("collision_static",)
+    assert selection.scoring_terminal_events([], planner) == ()
+    assert selection.scoring_terminal_events(["off_road"], planner) == ("off_road",)
+    assert selection.scoring_terminal_events(None, {}) == ()  # a run config from before them
 
 
 def test_probe_run_covers_every_probed_state_of_both_sources(highway) -> None:

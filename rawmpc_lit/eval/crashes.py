@@ -45,6 +45,7 @@ from rawmpc_lit.eval.selection import (
     json_ready,
     over_runs,
     probe_state,
+    scoring_terminal_events,
     source_scores,
     stacked,
 )
@@ -153,7 +154,7 @@ def probe_evaluation(
             offsets,
             source,
             planner["event_weights"],
-            planner.get("terminal_events", ()) if terminal_events is None else terminal_events,
+            scoring_terminal_events(terminal_events, planner),
         )
         for s, probe in probes.items():
             found[s].append(probe)

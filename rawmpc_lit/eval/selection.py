@@ -319,11 +319,11 @@ def add_terminal_events_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def scoring_terminal_events(args: argparse.Namespace, planner: Mapping) -> tuple[str, ...]:
-    """``--terminal-events`` if given, else the planner's ``terminal_events`` (none in a run
-    config from before them)."""
-    if args.terminal_events is not None:
-        return tuple(args.terminal_events)
+def scoring_terminal_events(override: Sequence[str] | None, planner: Mapping) -> tuple[str, ...]:
+    """``override`` (``--terminal-events``) if given, else the planner's ``terminal_events``
+    (none in a run config from before them)."""
+    if override is not None:
+        return tuple(override)
     return tuple(planner.get("terminal_events", ()))
 
 
@@ -373,7 +373,7 @@ def main(argv: list[str] | None = None) -> int:
             {**planner["event_weights"], **overrides},
             args.every,
             args.max_steps,
-            terminal_events=scoring_terminal_events(args, planner),
+            terminal_events=scoring_terminal_events(args.terminal_events, planner),
         )
     emit_json(
         {"runs": json_ready(per_run), "over_runs": over_runs(list(per_run.values()))}, args.out
