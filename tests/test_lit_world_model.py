@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import lightning as L
 import pytest
 import torch
+import torch.nn.functional as F
 from helpers import crash_windows, preset
 from hydra import compose, initialize_config_dir
 from lightning.pytorch.callbacks import ModelCheckpoint
@@ -140,6 +142,48 @@ def test_a_checkpoint_from_before_the_model_switches_keeps_its_dynamics(tmp_path
         torch.testing.assert_close(old.displacement, new.displacement)  # in the units it had
     fresh = WorldModelModule.load_from_checkpoint(tmp_path / "new.ckpt")
     assert fresh.model.cfg == module.model.cfg  # a checkpoint that saved them keeps them
+
+
+@pytest.mark.parametrize("p", [0.002, 0.05, 0.3, 0.9])
+@pytest.mark.parametrize("w", [1.0, 6.5, 100.0])
+def test_the_shift_undoes_a_weighted_bce_on_its_minimiser(p: float, w: float) -> None:
+    """The logit that minimises a BCE whose positives weigh ``w``, on events of rate ``p``,
+    is ``log(w p / (1 - p))``; shifted by ``-log w`` its sigmoid is ``p`` again."""
+    logit = torch.tensor(math.log(w * p / (1 - p)), dtype=torch.float64, requires_grad=True)
+    target, weight = torch.tensor(p, dtype=torch.float64), torch.tensor(w, dtype=torch.float64)
+    loss = F.binary_cross_entropy_with_logits(logit, target, pos_weight=weight)
+    (grad,) = torch.autograd.grad(loss, logit)
+    assert abs(grad.item()) < 1e-12  # the weighted BCE's minimiser
+    assert torch.sigmoid(logit - math.log(w)).item() == pytest.approx(p, rel=1e-9)
+
+
+def test_calibrated_events_shift_the_predicted_logits_by_minus_log_the_weight() -> None:
+    torch.manual_seed(0)
+    module = WorldModelModule(dataclasses.asdict(preset("smoke")), event_balance=True)
+    module.event_positives.copy_(torch.tensor([1, 0, 50, 4]))
+    module.event_steps.fill_(201)
+    weight = torch.tensor([100.0, 100.0, 151 / 50, 197 / 4])  # negatives over positives, <= 100
+    torch.testing.assert_close(module.event_pos_weight(), weight)
+    model = module.model.eval()
+    h, horizon = model.cfg.history, 3
+    size = model.cfg.raster_size
+    bev = torch.rand(2, h, model.cfg.bev_channels, size, size)
+    ego, past = torch.randn(2, h, 7), torch.randn(2, h - 1, 3)
+    candidates = torch.rand(2, 4, horizon, 3)
+
+    def event_logits(calibrated: bool) -> torch.Tensor:
+        with torch.no_grad():
+            events = module.calibrate_events(calibrated).predict(bev, ego, past, candidates).events
+        return torch.logit(events.double())
+
+    as_decoded = event_logits(False)
+    torch.testing.assert_close(
+        event_logits(True), as_decoded - weight.double().log(), atol=1e-4, rtol=1e-4
+    )
+    torch.testing.assert_close(event_logits(False), as_decoded)  # switched back off
+    assert "event_logit_shift" not in model.state_dict()  # the weights do not carry it
+    plain = WorldModelModule(dataclasses.asdict(preset("smoke")))  # plain BCE: nothing to undo
+    assert not plain.calibrate_events(True).event_logit_shift.any()
 
 
 def test_plain_bce_has_no_event_weight() -> None:

@@ -22,6 +22,7 @@ from rawmpc_lit.env.raster import OBSTACLE, RasterSpec
 from rawmpc_lit.env_configs import extra_scenarios
 from rawmpc_lit.eval import selection
 from rawmpc_lit.lit.replay import ReplayBuffer
+from rawmpc_lit.lit.world_model_module import WorldModelModule
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
 from rawmpc_lit.planning.checked import CheckedPredictor
 from rawmpc_lit.planning.ego_kinematics import EgoKinematics
@@ -85,6 +86,10 @@ def test_smoke_training_leaves_checkpoints_that_load_and_drive(tmp_path) -> None
     ended = rawmpc_agent(run_dir, terminal_events=["collision_static"])
     assert ended.controller.terminal_events == ("collision_static",)
     assert agent.controller.terminal_events == ()  # the paper's default
+    counts = WorldModelModule.load_from_checkpoint(run_dir / "world_model.ckpt")
+    calibrated = rawmpc_agent(run_dir, calibrated_events=True).controller.predictor.model
+    torch.testing.assert_close(calibrated.event_logit_shift, -counts.event_pos_weight().log())
+    assert not agent.controller.predictor.model.event_logit_shift.any()  # the paper's default
     with pytest.raises(ValueError, match="random_candidates must be >= 0"):
         rawmpc_agent(run_dir, random_candidates=-1)
     # The selection check reads a trained run: steps 0 and 2 of one route, as JSON.
@@ -211,6 +216,9 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     ended = dirs("planner.terminal_events=[collision_vehicle,collision_static]")
     assert ended["world_model_stage"] != base["world_model_stage"]  # the interaction ranks with it
     assert ended["labels_stage"] != base["labels_stage"]
+    calibrated = dirs("planner.calibrated_events=true")
+    assert calibrated["world_model_stage"] != base["world_model_stage"]  # the interaction too
+    assert calibrated["labels_stage"] != base["labels_stage"]
     horizon = dirs("planner.horizon=5")  # the world model trains on H-step windows
     assert horizon["world_model_stage"] != base["world_model_stage"]
     assert dirs("agent=mbrl")["world_model_stage"] == base["world_model_stage"]

@@ -7,6 +7,7 @@ action_selection: true  # false: execute the proposal directly (Table 4, last ro
 map_check: false        # ours (false: the paper's): raise the predicted static-collision and off-road risk to what the current frame's map shows of each predicted path
 vehicle_check: false    # ours (false: the paper's): raise the predicted vehicle-collision risk where the path meets the current frame's vehicles moved on at their velocity
 terminal_events: []     # ours ([]: the paper's): events that end a route (here collision_vehicle, collision_static); in the cost they stay once met and stop the rollout's progress counting
+calibrated_events: false  # ours (false: the paper's): read the balanced event head's outputs (train.event_balance) as per-step probabilities, its logits shifted by -log of the positives' weight it was trained with
 kinematic_ego: false    # ours (false: the paper's): the ego's predicted motion from its known kinematics (the scenario's bicycle model and actuator limits), not the world model's (the proposer's labels are ranked with it too)
 event_weights:          # lambda_j (paper: off-road 10, rule 15, collisions 30; planner=highway_scale: x 3)
   collision_vehicle: 30.0

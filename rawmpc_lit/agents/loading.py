@@ -22,10 +22,12 @@ from rawmpc_lit.planning.checked import PathCheck, path_checks
 
 def _parts(run_dir: Path, overrides: dict) -> tuple[dict, WorldModel, list[PathCheck]]:
     """The run's planner config (with ``overrides``), its trained world model and the checks of
-    the predicted paths that config asks for (``planning.checked.path_checks``)."""
+    the predicted paths that config asks for (``planning.checked.path_checks``); the model's
+    events calibrated as ``calibrated_events`` says (``WorldModelModule.calibrate_events``)."""
     cfg = OmegaConf.load(Path(run_dir) / "config.yaml")
     planner = {**OmegaConf.to_container(cfg.planner, resolve=True), **overrides}
-    world_model = WorldModelModule.load_from_checkpoint(Path(run_dir) / "world_model.ckpt").model
+    module = WorldModelModule.load_from_checkpoint(Path(run_dir) / "world_model.ckpt")
+    world_model = module.calibrate_events(planner.get("calibrated_events", False))
     checks = path_checks(planner, env_configs.sensor(cfg), env_configs.step_seconds(cfg))
     return planner, world_model.eval(), checks
 

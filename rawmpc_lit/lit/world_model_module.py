@@ -110,6 +110,20 @@ class WorldModelModule(L.LightningModule):
             self.hparams.max_event_pos_weight,
         )
 
+    def calibrate_events(self, calibrated: bool) -> WorldModel:
+        """The world model, its ``predict`` reading events as per-step probabilities again if
+        ``calibrated`` (ours; ``planner.calibrated_events``), else as decoded.
+
+        A BCE whose positives weigh ``w`` is minimised by ``logit = log(w p / (1 - p))``, so
+        the balanced head (``event_balance``) overstates a rare event's odds ``w``-fold. Under
+        ``calibrated`` its logits are shifted by ``-log w`` (``event_pos_weight``, from the counts
+        so far), which undoes that; a plain-BCE head is left as it is.
+        """
+        weight = self.event_pos_weight() if calibrated else None
+        shift = torch.zeros_like(self.model.event_logit_shift) if weight is None else -weight.log()
+        self.model.event_logit_shift.copy_(shift)
+        return self.model
+
     def _count_events(self, batch: dict[str, torch.Tensor], valid: torch.Tensor) -> None:
         """Add the batch's valid future steps, and those with each event, to the counts."""
         h = self.model.cfg.history

@@ -109,6 +109,9 @@ class WorldModel(nn.Module):
         self.seg_decoder = SegmentationDecoder(cfg) if cfg.seg_decoder else None
         self.event_decoder = EventDecoder(cfg)
         self.ego_decoder = EgoDecoder(cfg)
+        # Added to the event logits of ``predict`` (zero: as decoded). Not saved with the weights:
+        # whoever loads the model to plan with sets it (``WorldModelModule.calibrate_events``).
+        self.register_buffer("event_logit_shift", torch.zeros(cfg.num_events), persistent=False)
 
     # -- the target encoder ----------------------------------------------------------------
     @torch.no_grad()
@@ -220,12 +223,13 @@ class WorldModel(nn.Module):
         candidates: torch.Tensor,
         masks: bool = False,
     ) -> Prediction:
-        """Decoded rollouts of ``candidates`` ``(B, N, H, 3)`` from an observed history."""
+        """Decoded rollouts of ``candidates`` ``(B, N, H, 3)`` from an observed history; the event
+        probabilities are the sigmoid of the logits plus ``event_logit_shift``."""
         cache, state = self.encode_history(bev, ego, past_actions)
         decoded = self.decode(self.rollout(cache, state, candidates), masks=masks)
         ego_out = decoded.ego * decoded.ego.new_tensor(self.cfg.ego_target_scales)
         return Prediction(
-            events=torch.sigmoid(decoded.event_logits),
+            events=torch.sigmoid(decoded.event_logits + self.event_logit_shift),
             displacement=ego_out[..., 1:3],
             speed=ego_out[..., 0],
             heading_change=ego_out[..., 3],

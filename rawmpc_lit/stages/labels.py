@@ -68,6 +68,7 @@ def trainer_device(cfg: DictConfig) -> torch.device:
     "planner.horizon",
     "planner.event_weights",
     "planner.terminal_events",
+    "planner.calibrated_events",
     "planner.map_check",
     "planner.vehicle_check",
     "planner.kinematic_ego",
@@ -79,12 +80,14 @@ def trainer_device(cfg: DictConfig) -> torch.device:
 def labels_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """The proposer's pseudo-labels (Sec. 3.3): ``proposer.states`` buffer states, each with
     ``proposer.num_samples`` candidates ranked by the cost the agent plans with
-    (``planner.map_check``, ``planner.vehicle_check``, ``planner.kinematic_ego`` and
-    ``planner.terminal_events`` included);
+    (``planner.map_check``, ``planner.vehicle_check``, ``planner.kinematic_ego``,
+    ``planner.terminal_events`` and ``planner.calibrated_events`` included);
     ``expert``: warm-up windows and the driver's executed actions."""
     p, partial = cfg.proposer, run_dir / "labels.partial.pt"
     labels = label_states(
-        WorldModelModule.load_from_checkpoint(run_dir / "world_model.ckpt").model,
+        WorldModelModule.load_from_checkpoint(run_dir / "world_model.ckpt").calibrate_events(
+            cfg.planner.get("calibrated_events", False)
+        ),
         cfg.planner.event_weights,
         ReplayBuffer.load(run_dir / "buffer.npz"),
         p.states,

@@ -46,9 +46,11 @@ def data_module(cfg: DictConfig) -> InteractionDataModule:
 
 
 def interaction_policy(cfg: DictConfig, module: WorldModelModule) -> RiskAwareInteraction:
+    """The interaction of the epoch to come; the model's events calibrated from the counts so
+    far if ``planner.calibrated_events``."""
     t = cfg.train
     return RiskAwareInteraction(
-        module.model,
+        module.calibrate_events(cfg.planner.get("calibrated_events", False)),
         cfg.planner.event_weights,
         horizon=cfg.planner.horizon,
         num_samples=t.num_samples,
@@ -119,6 +121,7 @@ def train_world_model(
     "planner.horizon",
     "planner.event_weights",
     "planner.terminal_events",
+    "planner.calibrated_events",
     "seed",
 )
 def world_model_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
