@@ -134,7 +134,6 @@ def test_scoring_terminal_events_take_the_override_else_the_planners() -> None:
     assert selection.scoring_terminal_events(None, planner) == ("collision_static",)
     assert selection.scoring_terminal_events([], planner) == ()
     assert selection.scoring_terminal_events(["off_road"], planner) == ("off_road",)
-    assert selection.scoring_terminal_events(None, {}) == ()  # a run config from before them
 
 
 def test_probe_run_covers_every_probed_state_of_both_sources(highway) -> None:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 from helpers import BEV_SHAPE, crash_env, preset
+from omegaconf import OmegaConf
 
 from rawmpc_lit.env import EVENT_TYPES
 from rawmpc_lit.env.driving import DEFAULT_EVENT_WEIGHTS
@@ -19,6 +20,7 @@ from rawmpc_lit.planning import (
     progress,
     risk_aware_cost,
 )
+from rawmpc_lit.planning.settings import planner_settings
 
 WEIGHTS = {
     "collision_vehicle": 30.0,
@@ -253,6 +255,18 @@ def test_planner_config_names_the_events_that_end_a_route() -> None:
     candidates = torch.rand(1, 2, 10, 3)
     assert PredictiveController.from_config(predictor, paper).plan(None, candidates).index == 0
     assert PredictiveController.from_config(predictor, ended).plan(None, candidates).index == 1
+
+
+def test_planner_settings_complete_a_run_config_from_before_our_options() -> None:
+    old = {"horizon": 5, "num_candidates": 3, "action_selection": False, "event_weights": {}}
+    settings = planner_settings(OmegaConf.create(old), map_check=True)
+    assert (settings["horizon"], settings["action_selection"]) == (5, False)  # the run's own
+    assert settings["map_check"] is True  # the override
+    assert settings["vehicle_check"] is False and settings["kinematic_ego"] is False
+    assert settings["terminal_events"] == [] and settings["calibrated_events"] is False
+    assert (settings["random_candidates"], settings["proposal_temperature"]) == (0, 1.0)
+    with pytest.raises(ValueError, match=r"unknown planner options \['map_chek'\]"):
+        planner_settings(old, map_chek=True)
 
 
 def test_learned_predictor_can_decode_the_predicted_segmentation() -> None:

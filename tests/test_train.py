@@ -92,6 +92,17 @@ def test_smoke_training_leaves_checkpoints_that_load_and_drive(tmp_path) -> None
     assert not agent.controller.predictor.model.event_logit_shift.any()  # the paper's default
     with pytest.raises(ValueError, match="random_candidates must be >= 0"):
         rawmpc_agent(run_dir, random_candidates=-1)
+    # A run from before our planner options (its config.yaml lacks them) plans as the paper's.
+    config = OmegaConf.load(run_dir / "config.yaml")
+    for option in ("map_check", "vehicle_check", "kinematic_ego", "terminal_events"):
+        del config.planner[option]
+    for option in ("calibrated_events", "random_candidates", "proposal_temperature"):
+        del config.planner[option]
+    OmegaConf.save(config, run_dir / "config.yaml")
+    old = rawmpc_agent(run_dir)
+    assert old.controller.terminal_events == () and old.last_plan is None
+    assert not isinstance(old.controller.predictor, CheckedPredictor)
+    assert len(drive(old)) >= 3 and old.last_plan.candidates.shape[1] == 10
     # The selection check reads a trained run: steps 0 and 2 of one route, as JSON.
     out = tmp_path / "selection.json"
     selection.main(["--run", str(run_dir), "--routes", "1", "--max-steps", "4", "--out", str(out)])

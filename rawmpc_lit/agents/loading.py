@@ -18,16 +18,18 @@ from rawmpc_lit.lit.proposer_module import ProposerModule
 from rawmpc_lit.lit.world_model_module import WorldModelModule
 from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.checked import PathCheck, path_checks
+from rawmpc_lit.planning.settings import planner_settings
 
 
 def _parts(run_dir: Path, overrides: dict) -> tuple[dict, WorldModel, list[PathCheck]]:
-    """The run's planner config (with ``overrides``), its trained world model and the checks of
-    the predicted paths that config asks for (``planning.checked.path_checks``); the model's
-    events calibrated as ``calibrated_events`` says (``WorldModelModule.calibrate_events``)."""
+    """The run's planner settings (``planning.settings``, with ``overrides``), its trained world
+    model and the checks of the predicted paths they ask for (``planning.checked.path_checks``);
+    the model's events calibrated as ``calibrated_events`` says
+    (``WorldModelModule.calibrate_events``)."""
     cfg = OmegaConf.load(Path(run_dir) / "config.yaml")
-    planner = {**OmegaConf.to_container(cfg.planner, resolve=True), **overrides}
+    planner = planner_settings(cfg.planner, **overrides)
     module = WorldModelModule.load_from_checkpoint(Path(run_dir) / "world_model.ckpt")
-    world_model = module.calibrate_events(planner.get("calibrated_events", False))
+    world_model = module.calibrate_events(planner["calibrated_events"])
     checks = path_checks(planner, env_configs.sensor(cfg), env_configs.step_seconds(cfg))
     return planner, world_model.eval(), checks
 
@@ -48,8 +50,8 @@ def _agent(
         p["action_selection"],
         replan_every,
         checks=checks,
-        kinematic_ego=p.get("kinematic_ego", False),
-        terminal_events=p.get("terminal_events", ()),
+        kinematic_ego=p["kinematic_ego"],
+        terminal_events=p["terminal_events"],
     )
 
 
@@ -58,14 +60,13 @@ def rawmpc_agent(run_dir: Path, replan_every: int = 1, seed: int = 0, **planner)
     run's planner config (e.g. ``action_selection=False``). With ``random_candidates`` K > 0
     (ours, not the paper's), K random smooth candidates join the N proposals, after them;
     ``proposal_temperature`` (ours; 1: the paper's) scales the prior's standard deviation the
-    proposals are drawn with. A run config from before these options has neither."""
+    proposals are drawn with."""
     p, world_model, checks = _parts(run_dir, planner)
     proposer = ProposerModule.load_from_checkpoint(
         Path(run_dir) / "proposer.ckpt", world_model=world_model
     ).proposer
-    temperature = p.get("proposal_temperature", 1.0)
-    proposals = proposer_proposals(proposer, p["num_candidates"], seed, temperature)
-    extra = p.get("random_candidates", 0)
+    proposals = proposer_proposals(proposer, p["num_candidates"], seed, p["proposal_temperature"])
+    extra = p["random_candidates"]
     if extra < 0:
         raise ValueError(f"random_candidates must be >= 0, got {extra}")
     if extra:

@@ -21,6 +21,7 @@ from omegaconf import DictConfig
 from rawmpc_lit.planning.candidates import CandidateSampler
 from rawmpc_lit.planning.controller import Plan, PredictiveController
 from rawmpc_lit.planning.predictors import OraclePredictor
+from rawmpc_lit.planning.settings import planner_settings
 
 
 class IDMAgent:
@@ -75,12 +76,12 @@ def build_idm(cfg: DictConfig, run_dir: Path | None) -> IDMAgent:
 
 
 def build_oracle(cfg: DictConfig, run_dir: Path | None) -> OracleAgent:
-    p = cfg.planner
+    p = planner_settings(cfg.planner)  # an evaluation's config.yaml may predate an option
     return OracleAgent(
-        dict(p.event_weights),
-        p.horizon,
-        p.num_candidates,
+        p["event_weights"],
+        p["horizon"],
+        p["num_candidates"],
         cfg.agent.replan_every,
         cfg.seed,
-        tuple(p.get("terminal_events", ())),
+        tuple(p["terminal_events"]),
     )

@@ -19,6 +19,13 @@ ACTION_HIGH = np.array([1.0, 1.0, 1.0], dtype=np.float32)
 ACTION_NAMES = ("steer", "throttle", "brake")
 
 
+def acceleration_of(limits: Any, throttle: Any, brake: Any) -> Any:
+    """``a = friction (throttle a_max - brake b_max)`` [m/s²] under ``limits``' actuator limits
+    (its ``max_acceleration``, ``max_braking`` and ``friction``: a ``DrivingAction``'s, or the
+    planner's ``EgoKinematics``), for floats, arrays and tensors alike."""
+    return limits.friction * (throttle * limits.max_acceleration - brake * limits.max_braking)
+
+
 def validate_action(action: Any) -> np.ndarray:
     """Clip a (steer, throttle, brake) triple into range; raise on NaN/inf or a wrong shape."""
     arr = np.asarray(action, dtype=np.float64)
@@ -61,7 +68,7 @@ class DrivingAction(ActionType):
 
     def to_controls(self, action: np.ndarray) -> dict[str, float]:
         steer, throttle, brake = validate_action(action)
-        acceleration = self.friction * (throttle * self.max_acceleration - brake * self.max_braking)
+        acceleration = acceleration_of(self, throttle, brake)
         return {"acceleration": float(acceleration), "steering": float(steer * self.max_steering)}
 
     def from_controls(self, acceleration: float, steering: float) -> np.ndarray:

@@ -49,6 +49,7 @@ from rawmpc_lit.eval.selection import (
     source_scores,
     stacked,
 )
+from rawmpc_lit.planning.settings import planner_settings
 
 COLLISION = "collision"
 """A route's ``termination`` when it ended at a collision."""
@@ -140,7 +141,7 @@ def probe_evaluation(
     evaluation config ``cfg`` (trained run ``run_dir``) and probed: ``{s: [{source: probe}]}``,
     one entry per route collided ``s`` or more steps after its start. The candidates are scored
     with the agent's cost, or with ``terminal_events`` instead of its own if given."""
-    planner = OmegaConf.to_container(cfg.planner, resolve=True)
+    planner = planner_settings(cfg.planner)
     found: dict[int, list[dict[str, Probe]]] = {s: [] for s in offsets}
     for scenario, seed, actions in tqdm(routes, desc="collisions", disable=not progress):
         agent = runner.build_agent(cfg, run_dir, seed)

@@ -69,6 +69,7 @@ from rawmpc_lit.eval.runner import scenario_config
 from rawmpc_lit.planning.controller import PredictiveController
 from rawmpc_lit.planning.cost import CostBreakdown
 from rawmpc_lit.planning.predictors import OraclePredictor
+from rawmpc_lit.planning.settings import planner_settings
 
 SOURCES = ("proposals", "random", "both")
 COLLISIONS = ("collision_vehicle", "collision_static")
@@ -321,10 +322,10 @@ def add_terminal_events_option(parser: argparse.ArgumentParser) -> None:
 
 def scoring_terminal_events(override: Sequence[str] | None, planner: Mapping) -> tuple[str, ...]:
     """``override`` (``--terminal-events``) if given, else the planner's ``terminal_events``
-    (none in a run config from before them)."""
+    (``planner`` as ``planning.settings.planner_settings`` completes it)."""
     if override is not None:
         return tuple(override)
-    return tuple(planner.get("terminal_events", ()))
+    return tuple(planner["terminal_events"])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -358,7 +359,7 @@ def main(argv: list[str] | None = None) -> int:
     per_run = {}
     for run in args.run:
         cfg = OmegaConf.load(run / "config.yaml")
-        planner = OmegaConf.to_container(cfg.planner, resolve=True)
+        planner = planner_settings(cfg.planner)
         nodes = (
             [scenario_config(cfg, name) for name in args.scenario]
             if args.scenario

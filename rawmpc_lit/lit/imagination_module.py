@@ -15,9 +15,11 @@ No environment samples are drawn here: the sample budget is the world model's
 
 Adapted: Eq. 6's horizon weights ``eta_k`` become the discount ``gamma`` and a critic value
 bootstraps the end of each imagined trajectory; no episode-end (continuation) model, since the
-world model predicts events, not terminations. As in DreamerV3, the actor's returns are
-divided by their running percentile spread; the critic's output is scaled by the effective
-horizon ``1 / (1 - gamma)`` (it learns the return per step).
+world model predicts events, not terminations. The reward stays the paper's term, read from
+the uncalibrated event head, whatever ``planner.terminal_events`` and ``planner.calibrated_events``
+say: those options are ours, for the predictive agents, and this baseline is the paper's. As in
+DreamerV3, the actor's returns are divided by their running percentile spread; the critic's
+output is scaled by the effective horizon ``1 / (1 - gamma)`` (it learns the return per step).
 """
 
 from __future__ import annotations

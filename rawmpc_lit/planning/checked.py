@@ -86,12 +86,12 @@ class CheckedPredictor:
 def path_checks(
     planner: Mapping[str, Any], sensor: RasterSpec, step_seconds: float
 ) -> list[PathCheck]:
-    """The checks a planner config asks for (``map_check``, ``vehicle_check``; absent from a run
-    config from before them, and off by default: the paper plans with the model alone)."""
+    """The checks a complete planner config (``planning.settings``) asks for (``map_check``,
+    ``vehicle_check``; off by default: the paper plans with the model alone)."""
     checks: list[PathCheck] = []
-    if planner.get("map_check", False):
+    if planner["map_check"]:
         checks.append(StaticMapCheck(sensor))
-    if planner.get("vehicle_check", False):
+    if planner["vehicle_check"]:
         checks.append(VehicleCheck(sensor, step_seconds))
     return checks
 

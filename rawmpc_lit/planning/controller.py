@@ -68,7 +68,7 @@ class PredictiveController:
             action_selection=cfg["action_selection"],
             horizon=cfg["horizon"],
             num_candidates=cfg["num_candidates"],
-            terminal_events=cfg.get("terminal_events", ()),
+            terminal_events=cfg["terminal_events"],
         )
 
     def plan(self, context: object, candidates: torch.Tensor) -> Plan:

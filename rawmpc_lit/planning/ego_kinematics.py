@@ -22,7 +22,7 @@ from typing import Any
 import torch
 from highway_env.vehicle.kinematics import Vehicle
 
-from rawmpc_lit.env.action import ACTION_HIGH, ACTION_LOW
+from rawmpc_lit.env.action import ACTION_HIGH, ACTION_LOW, acceleration_of
 
 
 @dataclass(frozen=True)
@@ -63,7 +63,7 @@ class EgoKinematics:
         low = torch.as_tensor(ACTION_LOW, dtype=candidates.dtype, device=candidates.device)
         high = torch.as_tensor(ACTION_HIGH, dtype=candidates.dtype, device=candidates.device)
         steer, throttle, brake = candidates.clamp(low, high).unbind(-1)
-        acceleration = self.friction * (throttle * self.max_acceleration - brake * self.max_braking)
+        acceleration = acceleration_of(self, throttle, brake)
         beta = torch.atan(0.5 * torch.tan(steer * self.max_steering))
         b, n, horizon = candidates.shape[:3]
         v = speed.to(candidates.dtype)[:, None].expand(b, n).clone()

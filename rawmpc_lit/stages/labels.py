@@ -86,7 +86,7 @@ def labels_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     p, partial = cfg.proposer, run_dir / "labels.partial.pt"
     labels = label_states(
         WorldModelModule.load_from_checkpoint(run_dir / "world_model.ckpt").calibrate_events(
-            cfg.planner.get("calibrated_events", False)
+            cfg.planner.calibrated_events
         ),
         cfg.planner.event_weights,
         ReplayBuffer.load(run_dir / "buffer.npz"),
@@ -97,9 +97,9 @@ def labels_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         seed=cfg.seed,
         device=trainer_device(cfg),
         checks=path_checks(cfg.planner, env_configs.sensor(cfg), env_configs.step_seconds(cfg)),
-        kinematics=collection_kinematics(cfg) if cfg.planner.get("kinematic_ego") else None,
+        kinematics=collection_kinematics(cfg) if cfg.planner.kinematic_ego else None,
         partial=partial,
-        terminal_events=tuple(cfg.planner.get("terminal_events", ())),
+        terminal_events=tuple(cfg.planner.terminal_events),
     )
     save_whole(labels, run_dir / "labels.pt")
     partial.unlink(missing_ok=True)

@@ -50,7 +50,7 @@ def interaction_policy(cfg: DictConfig, module: WorldModelModule) -> RiskAwareIn
     far if ``planner.calibrated_events``."""
     t = cfg.train
     return RiskAwareInteraction(
-        module.calibrate_events(cfg.planner.get("calibrated_events", False)),
+        module.calibrate_events(cfg.planner.calibrated_events),
         cfg.planner.event_weights,
         horizon=cfg.planner.horizon,
         num_samples=t.num_samples,
@@ -59,7 +59,7 @@ def interaction_policy(cfg: DictConfig, module: WorldModelModule) -> RiskAwareIn
         selection=SoftSelection(t.k, t.tau_good, t.tau_bad),
         seed=cfg.seed + module.current_epoch,
         branch_probability=t.branch_rate,
-        terminal_events=tuple(cfg.planner.get("terminal_events", ())),
+        terminal_events=tuple(cfg.planner.terminal_events),
     )
 
 
