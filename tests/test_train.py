@@ -94,8 +94,15 @@ def test_smoke_training_leaves_checkpoints_that_load_and_drive(tmp_path) -> None
         rawmpc_agent(run_dir, random_candidates=-1)
     # A run from before our planner options (its config.yaml lacks them) plans as the paper's.
     config = OmegaConf.load(run_dir / "config.yaml")
-    ours = ("map_check", "vehicle_check", "kinematic_ego", "terminal_events", "calibrated_events")
-    for option in (*ours, "random_candidates", "proposal_temperature"):
+    for option in (
+        "map_check",
+        "vehicle_check",
+        "kinematic_ego",
+        "terminal_events",
+        "calibrated_events",
+        "random_candidates",
+        "proposal_temperature",
+    ):
         del config.planner[option]
     OmegaConf.save(config, run_dir / "config.yaml")
     old = rawmpc_agent(run_dir)
