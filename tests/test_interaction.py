@@ -8,7 +8,7 @@ import torch
 from helpers import BEV_SHAPE
 
 from rawmpc_lit.env.action import ACTION_HIGH, ACTION_LOW
-from rawmpc_lit.planning.candidates import CandidateSampler
+from rawmpc_lit.planning.candidates import CandidateSampler, lane_change_pulse
 from rawmpc_lit.planning.interaction import (
     MODES,
     EpsilonSchedule,
@@ -112,14 +112,34 @@ def test_candidates_are_smooth_in_range_manoeuvres() -> None:
     assert plans.shape == (500, 10, 3) and plans.dtype == np.float32
     assert (plans >= ACTION_LOW).all() and (plans <= ACTION_HIGH).all()
     assert sampler.degenerate(plans).mean() < 0.05  # the sampler itself makes few degenerate ones
-    steer = plans[..., 0]
-    assert (steer.max(axis=1) > 0.03).any() and (steer.min(axis=1) < -0.03).any()  # lane changes
     assert (plans[..., 2].mean(axis=1) > 0.6).any()  # stops
     assert (plans[..., 1].mean(axis=1) > 0.6).any()  # accelerations
     # Temporally smooth: consecutive steps are far closer than independent draws.
     step_change = np.abs(np.diff(plans, axis=1)).mean()
     shuffled = plans[:, np.random.default_rng(1).permutation(10)]
     assert step_change < np.abs(plans[:, :, None] - shuffled[:, None]).mean()
+
+
+def test_a_lane_change_steers_from_its_first_step_and_back() -> None:
+    np.testing.assert_allclose(
+        lane_change_pulse(0.1, 4), 0.1 * np.sqrt(0.5) * np.array([1, 1, -1, -1]), atol=1e-12
+    )
+    np.testing.assert_allclose(
+        lane_change_pulse(-0.06, 3), [-0.06 * np.sqrt(0.75), 0, 0.06 * np.sqrt(0.75)], atol=1e-12
+    )
+    for steps in (3, 4, 5):  # steer and counter-steer cancel: the heading ends where it began
+        assert abs(lane_change_pulse(0.08, steps).sum()) < 1e-12
+
+
+def test_sampled_lane_changes_steer_their_way_at_the_step_an_agent_executes() -> None:
+    quiet = CandidateSampler(steer_noise=0.0, pedal_noise=0.0)
+    first = quiet.sample(600, 10, np.random.default_rng(0))[:, 0, 0]  # left is negative steer
+    low, high = quiet.lane_change_steer
+    left, right = first < 0, first > 0
+    assert left.sum() > 50 and right.sum() > 50  # both manoeuvres are drawn (1/6 of 600 each)
+    assert (np.abs(first[left | right]) >= low * np.sin(np.pi / 5) - 1e-6).all()
+    assert (np.abs(first) <= high).all()
+    assert ((first == 0) | left | right).all() and (first == 0).sum() > 300  # the other four
 
 
 def test_degenerate_filter() -> None:

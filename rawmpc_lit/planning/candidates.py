@@ -18,6 +18,14 @@ from rawmpc_lit.env.action import ACTION_HIGH, ACTION_LOW
 MANOEUVRES = ("keep_lane", "lane_left", "lane_right", "accelerate", "brake", "stop")
 
 
+def lane_change_pulse(amplitude: float, steps: int) -> np.ndarray:
+    """The steering of a lane change over ``steps`` policy steps: one period of a sine sampled at
+    the middle of each step, towards the new lane (the sign of ``amplitude``) for the first half
+    and back for the second, so the heading ends where it began. The first step steers already:
+    a receding-horizon agent executes only the first step(s) of the sequence it picks."""
+    return amplitude * np.sin(2 * np.pi * (np.arange(steps) + 0.5) / steps)
+
+
 @dataclass(frozen=True)
 class CandidateSampler:
     steer_noise: float = 0.03
@@ -46,7 +54,7 @@ class CandidateSampler:
         if kind in ("lane_left", "lane_right"):
             steps = int(rng.integers(self.lane_change_steps[0], self.lane_change_steps[1] + 1))
             amplitude = rng.uniform(*self.lane_change_steer) * (-1 if kind == "lane_left" else 1)
-            pulse = amplitude * np.sin(2 * np.pi * np.arange(min(steps, horizon)) / steps)
+            pulse = lane_change_pulse(amplitude, steps)[:horizon]
             plan[: len(pulse), 0] = pulse
         if kind == "accelerate":
             plan[:, 1] = rng.uniform(0.6, 1.0)
