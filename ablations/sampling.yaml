@@ -2,7 +2,7 @@ table: 5
 title: Risk-aware interaction sampling
 paper_setting: Bench2Drive closed loop on CARLA (220 routes)
 notes: >-
-  Rows map one to one: risk_aware = "Risk-aware Sampling" (rand / bad / good modes, Eq. 11),
+  Rows map one to one: risk_aware = "Risk-aware Sampling" (rand / bad / good modes, Eq. 10),
   eps_greedy = "ε-Greedy Sampling" (random with probability ε1, otherwise only good, low-cost
   rollouts), random = "Random Sampling". The training budget and everything else are the same.
 paper:

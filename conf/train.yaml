@@ -46,8 +46,8 @@ proposer:
   negatives: 5
   positives: 1          # A+ per state: 1 (the paper's, the cheapest); K > 1 (ours): the K cheapest, one drawn per state per batch
   beta_max: 0.1
-  reconstruction: mean  # Eq. 15's -log p(A+|z,s): sum (the paper's unit-variance Gaussian NLL) | mean (ours: the squared error averaged over H x 3 values, 1/15 of sum's weight at H = 10)
-  steer_scale: 1.0      # Eq. 15's standard deviation of steer (the pedals': 1): the posterior reads, the reconstruction scores steer / this. 1: the paper's (the actions as they come); 0.05 (ours, model.steer_scale's unit): a steer miss weighs as the world model's action encoder weighs steer
+  reconstruction: mean  # Eq. 14's -log p(A+|z,s): sum (the paper's unit-variance Gaussian NLL) | mean (ours: the squared error averaged over H x 3 values, 1/15 of sum's weight at H = 10)
+  steer_scale: 1.0      # Eq. 14's standard deviation of steer (the pedals': 1): the posterior reads, the reconstruction scores steer / this. 1: the paper's (the actions as they come); 0.05 (ours, model.steer_scale's unit): a steer miss weighs as the world model's action encoder weighs steer
   contrastive_weight: 0.1
   tau: 0.3
   lr: 1.0e-3

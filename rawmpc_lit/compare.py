@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     sides = []
     for store_path, run in (args.a, args.b):
-        if not Path(store_path).exists():
+        if not Path(store_path).is_file():
             parser.error(f"no results store at {store_path}")
         try:
             sides.append(seed_runs(ResultStore(store_path), run))

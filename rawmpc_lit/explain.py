@@ -27,13 +27,13 @@ log = logging.getLogger(__name__)
 
 def explain(cfg: DictConfig) -> tuple[Path, Path]:
     e = cfg.explain
+    node = scenario_config(cfg, e.scenario)  # a misspelt scenario stops here, before any training
     agent = build_agent(cfg, trained_run(cfg), e.route_seed)
     controller = getattr(agent, "controller", None)
     if controller is None:
         raise ValueError(f"agent {cfg.agent.name!r} does not plan; explain needs a planning agent")
     if hasattr(controller.predictor, "masks"):
         controller.predictor.masks = True  # decode the predicted segmentation too
-    node = scenario_config(cfg, e.scenario)
     env = make_env(node["id"], {**node["config"], **agent.env_config})
     spec = RasterSpec.from_config(node["config"]["observation"])
     obs, info = env.reset(seed=e.route_seed)

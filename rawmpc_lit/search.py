@@ -51,12 +51,24 @@ def storage_url(cfg: DictConfig) -> str:
     return f"sqlite:///{path}"
 
 
+def trial_overrides(cfg: DictConfig, number: int) -> list[str]:
+    """Trial ``number``'s own run id, run dir and evaluation dir (``sweep_dir/trials/trial<n>``):
+    trials run side by side (many workers on one storage) never read or overwrite each other's
+    models, summaries or trajectories."""
+    trial_dir = Path(cfg.sweep_dir) / "trials" / f"trial{number}"
+    return [
+        f"run_id=search/{cfg.hparams_search.name}/trial{number}",
+        f"run_dir={trial_dir}",
+        f"eval.out_dir={trial_dir / 'eval'}",
+    ]
+
+
 def objective(cfg: DictConfig, overrides: list[str]):
     s = cfg.hparams_search
 
     def score(trial: optuna.Trial) -> float:
         drawn = suggest(trial, s.params)
-        base = [*overrides, *s.validation, *drawn, f"run_id=search/{s.name}/trial{trial.number}"]
+        base = [*overrides, *s.validation, *drawn, *trial_overrides(cfg, trial.number)]
         trial_cfg = compose_sweep(base)
         values = []
         for step, scenario in enumerate(trial_cfg.eval.scenarios):

@@ -39,6 +39,7 @@ def test_the_command_names_what_it_cannot_compare(tmp_path, capsys) -> None:
     for argv, says in (
         (["--b", str(a), "quality/old"], "holds no runs of 'quality/old'; it holds ["),
         (["--b", str(tmp_path / "none.sqlite"), "quality/new"], "no results store at"),
+        (["--b", str(tmp_path), "quality/new"], "no results store at"),  # a directory
         (["--b", str(a), "quality/one_seed"], "two common seeds or more"),
     ):
         with pytest.raises(SystemExit):

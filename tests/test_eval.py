@@ -90,7 +90,10 @@ def test_idm_route_is_recorded_frame_by_frame() -> None:
     assert route.frames.shape == (5 * steps + 1, 5)
     assert np.all(np.diff(route.progress) >= 0)
     m = route_metrics(route, 50.0, 20)
-    assert 0 <= m["driving_score"] <= m["route_completion"] <= 100
+    # The expert completes this route with no infraction: full RC, no penalty, DS = RC.
+    assert m["route_completion"] == m["driving_score"] == 100.0 and m["penalty"] == 1.0
+    assert m["collision"] == m["ended_off_road"] == m["ended_stuck"] == 0.0
+    assert m["progress_m"] == route.route_length and m["steps"] == steps
     assert 0 <= m["comfortness"] <= 100
 
 
@@ -188,6 +191,9 @@ def test_table_command_filters_scenarios_and_shows_the_collision_share(tmp_path,
     assert "| 50.0 [" in rows["quality/rawmpc/seed0"] and "| 100.0 [" in rows["quality/x/seed0"]
     with pytest.raises(SystemExit):
         table.main([*args, "--scenarios", "nowhere"])
+    with pytest.raises(SystemExit):  # the store's directory, not the store
+        table.main(["--results", str(tmp_path)])
+    assert "no results store at" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
@@ -239,7 +245,10 @@ def test_every_scenario_replays_a_logged_state(scenario) -> None:
     env = make_env(scenario, {"record_frames": True, "expert_in_info": True})
     state = next(s for seed in range(10_000, 10_010) if (s := pdms.log_state(env, seed, 6, 5, 4)))
     run = pdms.rollout(IDMAgent(), state, steps=4)
-    assert 0 <= pdms.pdms_scores(run, run.progress)["pdms"] <= 1
+    scores = pdms.pdms_scores(run, run.progress)
+    # The driver that logged the state drives it again: no collision, off-road step or TTC hit.
+    assert scores["nc"] == scores["dac"] == scores["ttc"] == scores["ep"] == 1.0
+    assert scores["pdms"] == pytest.approx((10 + 2 * scores["c"]) / 12)
 
 
 def test_ttc_sees_a_car_just_ahead_and_nothing_on_an_empty_road() -> None:
@@ -251,12 +260,17 @@ def test_ttc_sees_a_car_just_ahead_and_nothing_on_an_empty_road() -> None:
     assert pdms.corners_on_road(empty.unwrapped).all()
 
 
-def test_pdms_of_the_reference_itself_has_full_progress() -> None:
+def test_pdms_progress_is_against_the_reference_progress() -> None:
     env = make_env("rawmpc/highway-v0", {"record_frames": True, "expert_in_info": True})
     state = pdms.log_state(env, seed=10_001, start=6, history=5, steps=4)
     run = pdms.rollout(IDMAgent(), state, steps=4)
-    scores = pdms.pdms_scores(run, run.progress)
-    assert scores["ep"] == 1.0 and 0 <= scores["pdms"] <= 1
+    assert run.progress > 5.0  # 2 s of highway driving, beyond EP's 5 m floor
+    ahead = pdms.pdms_scores(run, 2 * run.progress)  # a reference that went twice as far
+    assert ahead["ep"] == pytest.approx(0.5)
+    assert ahead["pdms"] == pytest.approx(
+        ahead["nc"] * ahead["dac"] * (2.5 + 5 * ahead["ttc"] + 2 * ahead["c"]) / 12
+    )
+    assert pdms.pdms_scores(run, 0.5 * run.progress)["ep"] == 1.0  # one that went less far
 
 
 def test_ego_frame_points_land_on_the_right_pixels() -> None:
@@ -434,6 +448,19 @@ def test_planning_agents_are_evaluated_and_explained(tmp_path, agent) -> None:
         )
     figure, gif = explain(cfg)
     assert figure.stat().st_size > 10_000 and gif.exists()
+
+
+def test_explain_refuses_a_misspelt_scenario_before_training(tmp_path) -> None:
+    from rawmpc_lit.explain import explain
+
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(
+            config_name="explain",
+            overrides=["scale=smoke", f"run_dir={tmp_path / 'run'}", "explain.scenario=hihgway"],
+        )
+    with pytest.raises(ValueError, match="unknown scenario 'hihgway'"):
+        explain(cfg)
+    assert not (tmp_path / "run").exists()  # nothing was trained for it
 
 
 def test_every_scenario_is_seen_through_the_configured_sensor(tmp_path) -> None:

@@ -23,7 +23,8 @@ from rawmpc_lit.eval.metrics import poisson_rate
 from rawmpc_lit.eval.runner import config_hash
 from rawmpc_lit.eval.store import ResultStore, RouteKey
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
-from rawmpc_lit.sweep import row_overrides
+from rawmpc_lit.search import trial_overrides
+from rawmpc_lit.sweep import compose_sweep, row_overrides
 
 ABLATIONS = sorted(p.stem for p in (CONFIG_DIR / "ablation").glob("*.yaml"))
 PAPER_TABLES = {"main", "pdms", "shift", "framework", "sampling", "supervision", "horizon"}
@@ -42,10 +43,8 @@ def test_there_is_an_ablation_per_paper_table() -> None:
 def test_every_row_of_every_ablation_composes(name) -> None:
     cfg = sweep_cfg(f"ablation={name}")
     a = cfg.ablation
-    swept = str(cfg.hydra.sweeper.params["ablation.row"]).split(",") if "hydra" in cfg else None
     raw = yaml.safe_load((CONFIG_DIR / "ablation" / f"{name}.yaml").read_text())
     assert raw["hydra"]["sweeper"]["params"]["ablation.row"].split(",") == list(a.rows)
-    assert swept is None or swept == list(a.rows)
     assert a.default in a.rows
     assert set(a.metrics) <= {*report.COLUMNS, *report.RATES, *report.EVENT_COLUMNS}
     for row in a.rows:
@@ -165,7 +164,8 @@ def test_cells_average_over_seeds_and_pair_differences_by_seed() -> None:
 
 def test_route_share_is_the_routes_sampling_variance_over_the_seeds_spread() -> None:
     # Seed 0: paired differences [1, 0, 1, 0] (mean 0.5, var 1/3, over 4 routes 1/12); seed 1:
-    # none (0). The seeds' differences 0.5 and 0 vary by 0.125, the routes explain 1/24 of it.
+    # none (0). The seeds' differences 0.5 and 0 vary by 0.125; the routes' sampling variance,
+    # (1/12 + 0) / 2 = 1/24 on average, explains 1/3 of it.
     runs = fake_metric_runs(
         {"a": [[1, 0, 1, 0], [1, 1, 0, 0]], "b": [[0, 0, 0, 0], [1, 1, 0, 0]]}, "collision"
     )
@@ -452,6 +452,24 @@ def test_optuna_search_runs_three_trials_and_resumes(tmp_path) -> None:
         if trials == 2:
             first = [t.params for t in done]
     assert [t.params for t in done[:2]] == first  # resumed, not restarted
+    for t in done:  # each trial trained and was evaluated in a directory of its own
+        trial_dir = tmp_path / "search" / "trials" / f"trial{t.number}"
+        assert (trial_dir / "summary.json").is_file()
+        assert (trial_dir / "eval" / "summary.md").is_file()
+
+
+def test_optuna_trials_get_their_own_run_and_eval_dirs(tmp_path) -> None:
+    common = ["hparams_search=interaction", f"sweep_dir={tmp_path}"]
+    dirs = []
+    for number in (0, 1):
+        cfg = compose_sweep([*common, *trial_overrides(compose_sweep(common), number)])
+        dirs.append((cfg.run_id, Path(cfg.run_dir), Path(cfg.eval.out_dir)))
+    assert dirs[0] == (
+        "search/interaction/trial0",
+        tmp_path / "trials" / "trial0",
+        tmp_path / "trials" / "trial0" / "eval",
+    )
+    assert all(a != b for a, b in zip(*dirs, strict=True))
 
 
 @pytest.mark.slow

@@ -9,7 +9,7 @@ agent:
   build: rawmpc_lit.agents.mbrl.build_mbrl        # fn(cfg, run_dir) -> Agent
   steps: ${imagination.steps}      # optimisation steps, sized by the scale preset
                                    # (smoke 3, laptop 60, paper 20000)
-  batch_size: ${train.batch_size}  # imagined start states per step (smoke 4, laptop/paper 16/64)
+  batch_size: ${train.batch_size}  # imagined start states per step (smoke 4, laptop 12, paper 64)
   gamma: 0.95           # discount (the imagined horizon is planner.horizon)
   lam: 0.95             # lambda of the lambda-returns
   entropy: 3.0e-4       # entropy bonus of the actor (its returns are normalised)

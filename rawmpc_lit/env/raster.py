@@ -74,12 +74,6 @@ class RasterSpec:
         """``(channels, rows, cols)`` of a BEV frame."""
         return len(self.channels), self.rows, self.cols
 
-    @property
-    def view_radius(self) -> float:
-        """Distance from the ego to the farthest cell corner [m]."""
-        behind = self.rows * self.resolution - self.ahead
-        return float(np.hypot(max(self.ahead, behind), self.cols * self.resolution / 2))
-
     def pixel_coordinates(self, forward, right):
         """Ego-frame points [m] (``forward``, ``right``: numpy arrays or torch tensors) ->
         fractional ``(row, col)``, cell centres at whole numbers (the layout above)."""

@@ -49,6 +49,7 @@ from rawmpc_lit.eval.selection import (
     source_scores,
     stacked,
 )
+from rawmpc_lit.paths import missing_files
 from rawmpc_lit.planning.settings import planner_settings
 
 COLLISION = "collision"
@@ -187,6 +188,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if min(args.before) < 1:
         parser.error("--before takes policy steps before the collision, each >= 1")
+    for eval_dir in args.eval:
+        if missing_files(eval_dir, ["config.yaml"]):
+            parser.error(f"{eval_dir} is not an evaluation directory: it has no config.yaml")
     torch.set_num_threads(1)  # as the benchmark's workers plan
     per_run: dict[str, dict[int, list]] = {}
     for eval_dir in args.eval:

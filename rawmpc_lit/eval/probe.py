@@ -40,13 +40,15 @@ from torch import nn
 from torchmetrics.functional.classification import binary_auroc
 
 from rawmpc_lit.agents.bc import DrivingEncoder
-from rawmpc_lit.env import SEG_CLASSES, make_env, make_env_from_cfg
+from rawmpc_lit.env import SEG_CLASSES, make_env_from_cfg
+from rawmpc_lit.env_configs import env_node
 from rawmpc_lit.eval.events import risky_episode
 from rawmpc_lit.lit.replay import ReplayBuffer
 from rawmpc_lit.lit.windows import Episode, episode_windows
 from rawmpc_lit.lit.world_model_module import WorldModelModule
 from rawmpc_lit.models.decoders import EventDecoder
 from rawmpc_lit.models.world_model import WorldModel
+from rawmpc_lit.paths import missing_files
 
 
 def _tensor(array: np.ndarray) -> torch.Tensor:
@@ -211,23 +213,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--run", type=Path, required=True, help="a finished training run dir")
     parser.add_argument(
         "--env",
-        help="scenario id of the risky episodes (default: the run's own scenario and config; "
-        "another scenario gets the run's observation settings)",
+        help="scenario of the risky episodes, a conf/env/ name (default: the run's own scenario "
+        "and config; another scenario is seen through the run's sensor)",
     )
     parser.add_argument("--episodes", type=int, default=30, help="held-out risky episodes")
     parser.add_argument("--steps", type=int, default=600)
     args = parser.parse_args(argv)
+    if gone := missing_files(args.run, ("config.yaml", "world_model.ckpt", "buffer.npz")):
+        parser.error(f"{args.run} is not a finished run: it lacks {', '.join(gone)}")
+    cfg = OmegaConf.load(args.run / "config.yaml")
+    env_cfg = OmegaConf.to_container(cfg.env, resolve=True)
+    try:
+        env = make_env_from_cfg(
+            env_node(args.env, sensor=env_cfg["config"]["observation"]) if args.env else env_cfg
+        )
+    except ValueError as error:
+        parser.error(str(error))
     model = WorldModelModule.load_from_checkpoint(args.run / "world_model.ckpt").model.eval()
     buffer = ReplayBuffer.load(args.run / "buffer.npz")
     n = len(buffer)
     labels = torch.from_numpy(buffer.events[:n, :2].max(axis=1) > 0)
-    cfg = OmegaConf.load(args.run / "config.yaml")
-    env_cfg = OmegaConf.to_container(cfg.env, resolve=True)
-    env = (
-        make_env(args.env, {"observation": env_cfg["config"]["observation"]})
-        if args.env
-        else make_env_from_cfg(env_cfg)
-    )
     episodes = [
         risky_episode(env, cfg.eval.first_seed + i, cfg.planner.horizon)
         for i in range(args.episodes)

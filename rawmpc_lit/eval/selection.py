@@ -66,6 +66,7 @@ from rawmpc_lit.env import make_env_from_cfg
 from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.eval.metrics import mean_ci
 from rawmpc_lit.eval.runner import scenario_config
+from rawmpc_lit.paths import missing_files
 from rawmpc_lit.planning.controller import PredictiveController
 from rawmpc_lit.planning.cost import CostBreakdown
 from rawmpc_lit.planning.predictors import OraclePredictor
@@ -328,6 +329,10 @@ def scoring_terminal_events(override: Sequence[str] | None, planner: Mapping) ->
     return tuple(planner["terminal_events"])
 
 
+RUN_FILES = ("config.yaml", "world_model.ckpt", "proposer.ckpt")
+"""What a finished run must hold for its RaWMPC agent to be probed."""
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m rawmpc_lit.eval.selection", description=__doc__
@@ -355,16 +360,22 @@ def main(argv: list[str] | None = None) -> int:
         overrides = event_weights(args.weight)
     except ValueError as error:
         parser.error(str(error))
+    for run in args.run:
+        if gone := missing_files(run, RUN_FILES):
+            parser.error(f"{run} is not a finished RaWMPC run: it lacks {', '.join(gone)}")
     torch.set_num_threads(1)
     per_run = {}
     for run in args.run:
         cfg = OmegaConf.load(run / "config.yaml")
         planner = planner_settings(cfg.planner)
-        nodes = (
-            [scenario_config(cfg, name) for name in args.scenario]
-            if args.scenario
-            else [OmegaConf.to_container(cfg.env, resolve=True)]
-        )
+        try:
+            nodes = (
+                [scenario_config(cfg, name) for name in args.scenario]
+                if args.scenario
+                else [OmegaConf.to_container(cfg.env, resolve=True)]
+            )
+        except ValueError as error:
+            parser.error(str(error))
         seeds = range(cfg.eval.first_seed, cfg.eval.first_seed + args.routes)
         per_run[str(run)] = probe_run(
             rawmpc_agent(run, seed=cfg.seed, random_candidates=0),  # the proposals alone

@@ -165,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenarios", nargs="*", help="only these scenarios (default: all)")
     add_columns_option(parser, DEFAULT_COLUMNS)
     args = parser.parse_args(argv)
-    if not args.results.exists():
+    if not args.results.is_file():
         parser.error(f"no results store at {args.results}; run python -m rawmpc_lit.evaluate first")
     where = {"agent": args.agents, "scenario": args.scenarios}
     frame = ResultStore(args.results).frame(**{k: v for k, v in where.items() if v})

@@ -1,10 +1,10 @@
 """``ProposerModule``: self-evaluation distillation of the proposer (paper Sec. 3.3).
 
-Trains the cVAE (Eq. 15) on states the frozen world model has labelled (``ProposerDataModule``):
+Trains the cVAE (Eq. 14) on states the frozen world model has labelled (``ProposerDataModule``):
 each batch holds the current frames, their positive ``A+`` (one of each state's positives,
 ``ProposerDataModule``) and, for the ``pos_neg`` supervision, the negatives. Without negatives
 (``positive_only``, ``expert``; Table 6) the contrastive term is dropped. ``beta`` rises
-linearly from 0 to ``beta_max`` over ``max_steps``; ``reconstruction`` says how Eq. 15's
+linearly from 0 to ``beta_max`` over ``max_steps``; ``reconstruction`` says how Eq. 14's
 reconstruction term sums the sequence (``proposer_losses``) and ``steer_scale`` in which unit it
 reads steer (``ActionProposer``).
 

@@ -1,4 +1,4 @@
-"""``WorldModelModule``: trains the world model on windows of interaction (paper Eq. 7-10)."""
+"""``WorldModelModule``: trains the world model on windows of interaction (paper Eq. 7-9)."""
 
 from __future__ import annotations
 
@@ -33,9 +33,11 @@ with."""
 class WorldModelModule(L.LightningModule):
     """Batches are windows: ``history`` observed steps then ``H`` future steps with the executed
     actions, and the mask of the future steps that belong to the window's episode (see
-    ``world_model_losses``). Logs every loss term, segmentation mIoU, event recall /
-    precision / AUROC and the ego position error [m]. Adam, learning rate decayed cosine-wise from
-    ``lr`` to ``lr_min`` over ``max_steps``.
+    ``world_model_losses``). Logs every loss term and the ego position error [m] in training; on
+    validation or test windows (``trainer.validate`` / ``trainer.test``) also segmentation mIoU
+    and event recall / precision / AUROC. The training stage holds no such windows out: a trained
+    run's event quality is scored on held-out risky episodes by the benchmark (``eval.events``).
+    Adam, learning rate decayed cosine-wise from ``lr`` to ``lr_min`` over ``max_steps``.
 
     With ``event_balance``, L_event's positive steps of each event type are weighted by its
     negatives over its positives among the valid future steps of every training batch so far

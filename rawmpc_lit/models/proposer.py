@@ -2,11 +2,11 @@
 
 Posterior ``q(z | A, s)``, conditional prior ``p(z | s)`` and decoder ``p(A | z, s)`` over a 32-d
 latent; at test time the decoder turns prior samples into the N candidate sequences. Training
-(Eq. 13-15): reconstruct the positive ``A+`` only, ``beta * KL(q+ || p^c)``, and an InfoNCE term
+(Eq. 13-14): reconstruct the positive ``A+`` only, ``beta * KL(q+ || p^c)``, and an InfoNCE term
 anchored on ``q+`` that pulls the prior towards it and pushes the negatives' posteriors away, with
 Wasserstein-2 distances between the diagonal Gaussians. ``steer_scale`` (ours; 1 is the paper's:
 the actions as they come) is the unit steer is read and scored in: the posterior reads, and the
-reconstruction scores, steer / ``steer_scale``, i.e. Eq. 15's Gaussian likelihood has standard
+reconstruction scores, steer / ``steer_scale``, i.e. Eq. 14's Gaussian likelihood has standard
 deviation ``steer_scale`` for steer and 1 for the pedals.
 """
 
@@ -47,7 +47,7 @@ def kl_divergence(p: Gaussian, q: Gaussian) -> torch.Tensor:
 
 
 def info_nce(positive: Gaussian, prior: Gaussian, negatives: Gaussian, tau: float) -> torch.Tensor:
-    """Eq. 14 anchored on ``q+``: ``-log exp(l+) / (exp(l+) + sum_j exp(l-_j))`` with
+    """Eq. 13 anchored on ``q+``: ``-log exp(l+) / (exp(l+) + sum_j exp(l-_j))`` with
     ``l+ = -W2(q+, p^c) / tau`` and ``l-_j = -W2(q+, q-_j) / tau``.
 
     ``positive``/``prior``: ``(B, z)``; ``negatives``: ``(B, K, z)``. Returns ``(B,)``.
@@ -164,7 +164,7 @@ def proposer_losses(
     tau: float,
     reconstruction: str = "mean",
 ) -> dict[str, torch.Tensor]:
-    """Eq. 15: ``E_q+[-log p(A+ | z, s)] + beta KL(q+ || p^c) + lambda L_c``.
+    """Eq. 14: ``E_q+[-log p(A+ | z, s)] + beta KL(q+ || p^c) + lambda L_c``.
 
     The reconstruction term, on the actions' ``model.in_units``: ``"sum"`` is the negative
     log-likelihood of a unit-variance Gaussian decoder up to a constant (half the squared error

@@ -1,4 +1,4 @@
-"""The RaWMPC world model (paper Sec. 3.1, Eq. 2-4 and 8-10).
+"""The RaWMPC world model (paper Sec. 3.1, Eq. 2-4 and 7-9).
 
 Each time step is a block of tokens: the state ``s = (i, m)`` (visual and ego tokens) and the
 action tokens ``a``. A block-causal transformer reads ``[s_{t-4}, a_{t-4}], ..., [s_t, a_t]`` and
@@ -237,7 +237,7 @@ class WorldModel(nn.Module):
         )
 
 
-# -- losses (Eq. 8-10) -----------------------------------------------------------------------
+# -- losses (Eq. 7-9) ------------------------------------------------------------------------
 def focal_loss(logits: torch.Tensor, target: torch.Tensor, gamma: float = 2.0) -> torch.Tensor:
     """Sigmoid focal loss on per-class binary masks."""
     bce = F.binary_cross_entropy_with_logits(logits, target, reduction="none")
@@ -299,7 +299,7 @@ def world_model_losses(
     batch: dict[str, torch.Tensor],
     event_pos_weight: torch.Tensor | None = None,
 ) -> tuple[dict[str, torch.Tensor], Decoded]:
-    """Eq. 9-10 on a batch of windows: ``h`` observed steps then ``H`` future steps.
+    """Eq. 7-9 on a batch of windows: ``h`` observed steps then ``H`` future steps.
 
     ``batch``: ``bev`` ``(B, h+H, C, H, W)``, ``seg`` ``(B, h+H, H, W)``, ``ego`` ``(B, h+H, 7)``,
     ``events`` ``(B, h+H, events)`` (what happened on the way into each step), ``actions``

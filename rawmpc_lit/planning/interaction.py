@@ -35,7 +35,7 @@ class EpsilonSchedule:
 
 
 def mode_probabilities(eps1: float, eps2: float, sampling: str) -> dict[str, float]:
-    """Eq. 11 (``risk_aware``) and the two ablations of Table 5."""
+    """Eq. 10 (``risk_aware``) and the two ablations of Table 5."""
     if sampling not in SAMPLINGS:
         raise ValueError(f"unknown sampling {sampling!r}; choose one of {SAMPLINGS}")
     if sampling == "random":

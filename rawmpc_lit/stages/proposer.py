@@ -21,7 +21,7 @@ from rawmpc_lit.stages import make_logger, stage
 @stage("proposer", "trainer", "planner.horizon", "seed")
 def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Self-evaluation distillation of the cVAE proposer from the frozen world model (Sec. 3.3):
-    ``proposer.steps`` optimisation steps over the labelled states (Eq. 15), the
+    ``proposer.steps`` optimisation steps over the labelled states (Eq. 14), the
     ``proposer.positives`` cheapest of each state's ranked candidates its positives and, for
     ``pos_neg``, the ``proposer.negatives`` costliest its negatives."""
     p = cfg.proposer
