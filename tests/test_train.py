@@ -208,6 +208,10 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     ppo = dirs("agent=ppo")
     assert dirs("agent=ppo", "train.workers=2") == ppo
     assert dirs("agent=ppo", "train.envs=1") != ppo
+    assert dirs("agent=ppo", "trainer.log_every_n_steps=1") == ppo  # it reads where torch runs
+    assert dirs("agent=ppo", "trainer=gpu") != ppo
+    relogged = dirs("trainer.log_every_n_steps=1")  # the world model's trainer reads all of it,
+    assert relogged["world_model_stage"] != base["world_model_stage"]  # and the rest follow it
     supervision = dirs("proposer.supervision=expert")
     assert supervision["world_model_stage"] == base["world_model_stage"]
     assert supervision["labels_stage"] != base["labels_stage"]

@@ -156,7 +156,7 @@ def training_envs(cfg: DictConfig) -> VecEnv:
     "train.extra_scenarios",
     "planner.event_weights",
     "agent",
-    "trainer",
+    "trainer.accelerator",
     "seed",
 )
 def train_ppo(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:

@@ -207,7 +207,15 @@ class ImaginationModule(L.LightningModule):
         )
 
 
-@stage("agent", "planner.horizon", "planner.event_weights", "train.batch_size", "trainer", "seed")
+@stage(
+    "agent",
+    "planner.horizon",
+    "planner.event_weights",
+    "train.batch_size",
+    "trainer.accelerator",
+    "trainer.devices",
+    "seed",
+)
 def train_mbrl(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """The MBRL stage: the actor-critic in the imagination of the run's frozen world model.
 

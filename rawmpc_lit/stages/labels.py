@@ -64,7 +64,8 @@ def trainer_device(cfg: DictConfig) -> torch.device:
 
 
 @stage(
-    "trainer",
+    "trainer.accelerator",
+    "trainer.devices",
     "planner.horizon",
     "planner.event_weights",
     "planner.terminal_events",

@@ -18,7 +18,7 @@ from rawmpc_lit.lit.world_model_module import WorldModelModule
 from rawmpc_lit.stages import make_logger, stage
 
 
-@stage("proposer", "trainer", "planner.horizon", "seed")
+@stage("proposer", "trainer.accelerator", "trainer.devices", "planner.horizon", "seed")
 def proposer_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Self-evaluation distillation of the cVAE proposer from the frozen world model (Sec. 3.3):
     ``proposer.steps`` optimisation steps over the labelled states (Eq. 14), the
