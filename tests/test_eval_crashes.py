@@ -16,7 +16,15 @@ from omegaconf import OmegaConf
 from rawmpc_lit.agents.rawmpc import PlanningAgent, random_proposals
 from rawmpc_lit.env import make_env
 from rawmpc_lit.eval import runner
-from rawmpc_lit.eval.crashes import collided_routes, main, probe_before_collision, scores
+from rawmpc_lit.eval.crashes import (
+    KINDS,
+    collided_routes,
+    collision_kind,
+    main,
+    probe_before_collision,
+    relative_kind,
+    scores,
+)
 from rawmpc_lit.eval.routes import RouteTrajectory, drive_route
 from rawmpc_lit.models import WorldModel
 from rawmpc_lit.paths import CONFIG_DIR
@@ -112,6 +120,28 @@ def test_before_a_barrier_hit_only_braking_early_escapes(barrier_hit) -> None:
     assert scores([]) is None
 
 
+def test_where_the_other_vehicle_lies_names_the_collision() -> None:
+    assert relative_kind(np.array([6.0, 0.5]), 0.0, 2.0) == "front"
+    assert relative_kind(np.array([-6.0, -1.9]), 0.0, 2.0) == "rear"
+    assert relative_kind(np.array([1.0, 2.5]), 0.0, 2.0) == "side"
+    assert relative_kind(np.array([-1.0, -2.0]), 0.0, 2.0) == "side"  # overlap is exclusive
+    # Heading north (+y): ahead is +y, and +x is beside it.
+    assert relative_kind(np.array([0.3, 5.0]), np.pi / 2, 2.0) == "front"
+    assert relative_kind(np.array([0.0, -5.0]), np.pi / 2, 2.0) == "rear"
+    assert relative_kind(np.array([5.0, 0.0]), np.pi / 2, 2.0) == "side"
+
+
+def test_a_barrier_hit_is_a_static_collision(barrier_hit) -> None:
+    env, seed, actions = barrier_hit
+    probe_before_collision(
+        straight_agent(), env, seed, actions, [1], random_proposals(3, HORIZON), WEIGHTS
+    )
+    assert collision_kind(env) == "static"
+    env.reset(seed=seed)
+    with pytest.raises(ValueError, match="not collided"):
+        collision_kind(env)
+
+
 def test_the_state_one_step_before_is_the_one_whose_next_step_collides(barrier_hit) -> None:
     env, seed, actions = barrier_hit
     one_step = straight_agent(horizon=1)  # its candidates: one step of throttle, one of braking
@@ -180,4 +210,7 @@ def test_the_command_replays_every_collision_of_an_evaluation(tmp_path, capsys) 
     assert last["proposals"]["first_collides"] == 1.0  # the plan it executed ran into it
     assert result["pooled"]["99"] is None  # no route collided 99 steps after its start
     assert result["over_runs"]["1"]["proposals"]["first_collides"][0] == 1.0
+    kinds = result["kinds"][str(eval_dir)]  # what each replayed collision hit, once each
+    assert sorted(kinds) == sorted(KINDS) and sum(kinds.values()) == len(collided)
+    assert result["kinds"]["pooled"] == kinds
     assert capsys.readouterr().out.endswith(out.read_text())

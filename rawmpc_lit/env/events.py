@@ -73,7 +73,9 @@ class EventMonitor:
     def _collidables(road: Road) -> list[RoadObject]:
         return [o for o in [*road.vehicles, *road.objects] if not isinstance(o, Landmark)]
 
-    def _collision_partner(self, road: Road, ego: Vehicle) -> RoadObject | None:
+    def collision_partner(self, road: Road, ego: Vehicle) -> RoadObject | None:
+        """What ``ego`` collided with: the nearest object that crashed since the last
+        ``snapshot`` (the nearest of all, if none did); ``None`` on an empty road."""
         others = [o for o in self._collidables(road) if o is not ego]
         if not others:
             return None
@@ -81,14 +83,17 @@ class EventMonitor:
         pool = fresh or others
         return min(pool, key=lambda o: float(np.linalg.norm(o.position - ego.position)))
 
+    def is_static(self, other: RoadObject) -> bool:
+        """Whether a collision with ``other`` is ``collision_static``: an obstacle, or a vehicle
+        standing still (below ``static_speed``)."""
+        return isinstance(other, Obstacle) or abs(other.speed) < self.static_speed
+
     def observe(self, road: Road, ego: Vehicle, was_crashed: bool) -> StepEvents:
         """Events of the step that just ran; ``was_crashed`` is the ego's flag before it."""
         collision_vehicle = collision_static = False
         if ego.crashed and not was_crashed:
-            partner = self._collision_partner(road, ego)
-            static = isinstance(partner, Obstacle) or (
-                partner is not None and abs(partner.speed) < self.static_speed
-            )
+            partner = self.collision_partner(road, ego)
+            static = partner is not None and self.is_static(partner)
             collision_static, collision_vehicle = static, not static
         hit = geometry.lanes_at(self.lanes, ego.position, ego.heading, self.offroad_margin)
         limits = [lane.speed_limit for lane in hit.lanes if lane.speed_limit is not None]

@@ -19,7 +19,9 @@ agent itself executed is ``argmin_collides`` for ``proposals`` when it selects
 (``planner.action_selection``), ``first_collides`` when it does not (the proposer alone).
 
 Over several runs (training seeds) the metrics are given per run, pooled over all their states,
-and as the mean and 95 % t-interval over the runs that had a collision.
+and as the mean and 95 % t-interval over the runs that had a collision. ``kinds`` counts, per run
+and pooled, what each collision hit (``collision_kind``): something static, or a vehicle in
+front of the ego, behind it or beside it.
 """
 
 from __future__ import annotations
@@ -54,6 +56,8 @@ from rawmpc_lit.planning.settings import planner_settings
 
 COLLISION = "collision"
 """A route's ``termination`` when it ended at a collision."""
+KINDS = ("static", "front", "rear", "side")
+"""What a collision hit (``collision_kind``)."""
 
 
 CollidedRoute = tuple[str, int, np.ndarray]
@@ -130,6 +134,33 @@ def probe_before_collision(
     return probes
 
 
+def relative_kind(offset: np.ndarray, heading: float, overlap: float) -> str:
+    """Where a vehicle lies around the ego, from ``offset``, its position minus the ego's (world
+    frame, [m]), and the ego's ``heading`` [rad]: ``"front"`` or ``"rear"`` when the two overlap
+    sideways (less than ``overlap`` apart across the ego's heading), ``"side"`` otherwise."""
+    along = offset[0] * np.cos(heading) + offset[1] * np.sin(heading)
+    across = offset[1] * np.cos(heading) - offset[0] * np.sin(heading)
+    if abs(across) >= overlap:
+        return "side"
+    return "front" if along > 0 else "rear"
+
+
+def collision_kind(env: gym.Env) -> str:
+    """What the ego of ``env``, which has just collided, hit (its ``event_monitor``'s
+    ``collision_partner``): ``"static"`` for what the monitor counts as ``collision_static`` (an
+    obstacle, a vehicle standing still), else that vehicle's place around the ego
+    (``relative_kind``, overlapping sideways within half the two vehicles' widths)."""
+    scenario = env.unwrapped
+    ego, monitor = scenario.vehicle, scenario.event_monitor
+    partner = monitor.collision_partner(scenario.road, ego)
+    if not ego.crashed or partner is None:
+        raise ValueError("the ego has not collided with anything")
+    if monitor.is_static(partner):
+        return "static"
+    overlap = (ego.WIDTH + partner.WIDTH) / 2
+    return relative_kind(partner.position - ego.position, ego.heading, overlap)
+
+
 def probe_evaluation(
     cfg: DictConfig,
     run_dir: Path,
@@ -137,13 +168,15 @@ def probe_evaluation(
     offsets: Sequence[int],
     progress: bool = True,
     terminal_events: Sequence[str] | None = None,
-) -> dict[int, list[dict[str, Probe]]]:
+) -> tuple[dict[int, list[dict[str, Probe]]], list[str]]:
     """Every collided route of ``routes`` (``collided_routes``) replayed with the agent of the
     evaluation config ``cfg`` (trained run ``run_dir``) and probed: ``{s: [{source: probe}]}``,
-    one entry per route collided ``s`` or more steps after its start. The candidates are scored
-    with the agent's cost, or with ``terminal_events`` instead of its own if given."""
+    one entry per route collided ``s`` or more steps after its start, and what each route's
+    collision hit (``collision_kind``), in ``routes``' order. The candidates are scored with the
+    agent's cost, or with ``terminal_events`` instead of its own if given."""
     planner = planner_settings(cfg.planner)
     found: dict[int, list[dict[str, Probe]]] = {s: [] for s in offsets}
+    kinds = []
     for scenario, seed, actions in tqdm(routes, desc="collisions", disable=not progress):
         agent = runner.build_agent(cfg, run_dir, seed)
         env = runner.scenario_env(cfg, scenario, agent.env_config, expert=False)
@@ -160,7 +193,14 @@ def probe_evaluation(
         )
         for s, probe in probes.items():
             found[s].append(probe)
-    return found
+        kinds.append(collision_kind(env))
+    return found, kinds
+
+
+def kind_counts(kinds: Iterable[str]) -> dict[str, int]:
+    """How many of ``kinds`` (``collision_kind``'s) are each of ``KINDS``."""
+    kinds = list(kinds)
+    return {kind: kinds.count(kind) for kind in KINDS}
 
 
 def scores(probes: list[dict[str, Probe]]) -> dict[str, dict[str, float]] | None:
@@ -193,6 +233,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"{eval_dir} is not an evaluation directory: it has no config.yaml")
     torch.set_num_threads(1)  # as the benchmark's workers plan
     per_run: dict[str, dict[int, list]] = {}
+    kinds: dict[str, list[str]] = {}
     for eval_dir in args.eval:
         cfg = OmegaConf.load(eval_dir / "config.yaml")
         run_dir = Path(cfg.checkpoint)
@@ -203,10 +244,12 @@ def main(argv: list[str] | None = None) -> int:
             )
         routes = collided_routes(eval_dir, args.scenario)
         print(f"{eval_dir}: {len(routes)} routes ended in a collision")
-        per_run[str(eval_dir)] = probe_evaluation(
+        per_run[str(eval_dir)], kinds[str(eval_dir)] = probe_evaluation(
             cfg, run_dir, routes, args.before, terminal_events=args.terminal_events
         )
     out: dict = {"runs": {}, "pooled": {}, "over_runs": {}}
+    out["kinds"] = {run: kind_counts(hit) for run, hit in kinds.items()}
+    out["kinds"]["pooled"] = kind_counts(hit for run in kinds.values() for hit in run)
     for s in args.before:
         runs = {run: scores(found[s]) for run, found in per_run.items()}
         out["runs"][s] = {run: json_ready(m) for run, m in runs.items()}
