@@ -18,12 +18,18 @@ from rawmpc_lit.env import make_env
 from rawmpc_lit.eval import runner
 from rawmpc_lit.eval.crashes import (
     KINDS,
+    MANOEUVRES,
+    Collision,
     collided_routes,
     collision_kind,
+    describe_collision,
     main,
+    manoeuvre,
+    manoeuvre_counts,
     probe_before_collision,
     relative_kind,
     scores,
+    traffic_snapshot,
 )
 from rawmpc_lit.eval.routes import RouteTrajectory, drive_route
 from rawmpc_lit.models import WorldModel
@@ -101,9 +107,11 @@ def barrier_hit():
 
 def test_before_a_barrier_hit_only_braking_early_escapes(barrier_hit) -> None:
     env, seed, actions = barrier_hit
-    probes = probe_before_collision(
+    replay = probe_before_collision(
         straight_agent(), env, seed, actions, [1, 4, 99], random_proposals(3, HORIZON), WEIGHTS
     )
+    probes = replay.probes
+    assert len(replay.traffic) == len(actions)  # the road at the start of every step
     assert sorted(probes) == [1, 4]  # 99 steps before the collision is before the route's start
     last, early = probes[1]["proposals"], probes[4]["proposals"]
     # Half a second before the hit at speed, neither full throttle nor full braking (8 m/s²)
@@ -133,10 +141,13 @@ def test_where_the_other_vehicle_lies_names_the_collision() -> None:
 
 def test_a_barrier_hit_is_a_static_collision(barrier_hit) -> None:
     env, seed, actions = barrier_hit
-    probe_before_collision(
+    replay = probe_before_collision(
         straight_agent(), env, seed, actions, [1], random_proposals(3, HORIZON), WEIGHTS
     )
     assert collision_kind(env) == "static"
+    # Full throttle down its lane: the ego neither braked nor changed lane, and a barrier has
+    # no manoeuvre.
+    assert describe_collision(env, replay.traffic, 2, 2.0) == Collision("static", None, "steady")
     env.reset(seed=seed)
     with pytest.raises(ValueError, match="not collided"):
         collision_kind(env)
@@ -147,7 +158,7 @@ def test_the_state_one_step_before_is_the_one_whose_next_step_collides(barrier_h
     one_step = straight_agent(horizon=1)  # its candidates: one step of throttle, one of braking
     probes = probe_before_collision(
         one_step, env, seed, actions, [1, 2], random_proposals(3, 1), WEIGHTS
-    )
+    ).probes
     assert probes[1]["proposals"].collides[0]  # the step the route collided on
     assert not probes[2]["proposals"].collides[0]  # the step before it did not collide
 
@@ -167,6 +178,68 @@ def test_a_replay_that_departs_from_the_saved_route_is_refused(barrier_hit) -> N
         )
     with pytest.raises(ValueError, match=">= 1"):
         probe_before_collision(straight_agent(), env, seed, actions, [0], source, WEIGHTS)
+
+
+def test_a_manoeuvre_is_a_lane_change_a_braking_or_neither() -> None:
+    lane, other = ("a", "b", 0), ("a", "b", 1)
+    assert manoeuvre([(20.0, lane, lane), (18.0, lane, lane)], 1.0, 2.0) == "braking"  # 2 m/s²
+    assert manoeuvre([(20.0, lane, lane), (18.1, lane, lane)], 1.0, 2.0) == "steady"
+    assert manoeuvre([(20.0, lane, lane), (19.0, lane, lane), (18.0, lane, lane)], 0.5, 2.0) == (
+        "braking"  # 2 m/s over 0.5 s
+    )
+    assert manoeuvre([(20.0, lane, lane), (22.0, other, other)], 1.0, 2.0) == "lane_change"
+    assert manoeuvre([(20.0, lane, lane), (10.0, lane, other)], 1.0, 2.0) == "lane_change"
+    with pytest.raises(ValueError, match="two or more"):
+        manoeuvre([(20.0, lane, lane)], 1.0, 2.0)
+
+
+@pytest.mark.parametrize(("acceleration", "expected"), [(-4.0, "braking"), (0.0, "steady")])
+def test_a_rear_end_collision_reads_whether_the_vehicle_ahead_braked(
+    acceleration: float, expected: str
+) -> None:
+    """A slower vehicle placed ahead in the ego's lane, braking at 4 m/s² or holding its
+    speed, and the ego at full throttle behind it: it hits the vehicle in front, and the
+    partner's manoeuvre is what that vehicle did."""
+    from highway_env.vehicle.kinematics import Vehicle
+
+    env = make_env("rawmpc/highway-v0", {"vehicles_count": 0})
+    env.reset(seed=0)
+    scenario = env.unwrapped
+    ego = scenario.vehicle
+    lane = scenario.road.network.get_lane(ego.lane_index)
+    along, _ = lane.local_coordinates(ego.position)
+    lead = Vehicle(scenario.road, lane.position(along + 25.0, 0.0), lane.heading_at(along + 25.0))
+    lead.speed = max(ego.speed - 5.0, 8.0)
+    lead.act({"steering": 0.0, "acceleration": acceleration})
+    scenario.road.vehicles.append(lead)
+    traffic = []
+    for _ in range(40):
+        traffic.append(traffic_snapshot(scenario.road))
+        env.step(THROTTLE)
+        if ego.crashed:
+            break
+    assert ego.crashed, "the ego never reached the vehicle ahead"
+    assert describe_collision(env, traffic, 2, 2.0) == Collision("front", expected, "steady")
+    with pytest.raises(ValueError, match=">= 1"):
+        describe_collision(env, traffic, 0, 2.0)
+    env.close()
+
+
+def test_manoeuvre_counts_are_per_kind_and_sum_to_the_collisions() -> None:
+    collisions = [
+        Collision("front", "braking", "steady"),
+        Collision("front", "braking", "lane_change"),
+        Collision("side", "lane_change", "steady"),
+        Collision("static", None, "braking"),
+    ]
+    partners = manoeuvre_counts(collisions, "partner")
+    assert sorted(partners) == ["front", "rear", "side"]  # a static partner does nothing
+    assert partners["front"] == {"lane_change": 0, "braking": 2, "steady": 0}
+    assert partners["side"]["lane_change"] == 1
+    egos = manoeuvre_counts(collisions, "ego")
+    assert sum(n for kind in egos.values() for n in kind.values()) == len(collisions)
+    assert egos["static"]["braking"] == 1 and egos["front"]["lane_change"] == 1
+    assert list(egos["rear"]) == list(MANOEUVRES)
 
 
 def build_straight(cfg, run_dir) -> PlanningAgent:
@@ -213,4 +286,7 @@ def test_the_command_replays_every_collision_of_an_evaluation(tmp_path, capsys) 
     kinds = result["kinds"][str(eval_dir)]  # what each replayed collision hit, once each
     assert sorted(kinds) == sorted(KINDS) and sum(kinds.values()) == len(collided)
     assert result["kinds"]["pooled"] == kinds
+    egos = result["ego_manoeuvres"]["pooled"]  # one manoeuvre of the ego per collision
+    assert sum(n for kind in egos.values() for n in kind.values()) == len(collided)
+    assert sum(result["manoeuvres"]["pooled"]["front"].values()) == kinds["front"]
     assert capsys.readouterr().out.endswith(out.read_text())
