@@ -52,6 +52,30 @@ def test_a_car_ahead_at_the_egos_speed_is_never_met() -> None:
     )
 
 
+def test_a_car_ahead_that_brakes_is_met_when_the_check_lets_it_brake() -> None:
+    """The car of the test above, 8.5-12.5 m ahead at the ego's 10 m/s, braking at 4 m/s²: it
+    closes 2 t² m until it stops at 2.5 s (12.5 m on) and 10 t - 12.5 m after. Its rear cell is
+    within 3 m of the ego's centre from 5.5 m closed (1.66 s: step 3) and its front cell until
+    15.5 m closed (2.8 s: step 5)."""
+    bev = drawn_car((8.0, 13.0), (-1.0, 1.0), relative=0.0)
+    path = straight_path(5.0, 0.0)
+    hit = vehicle_events(bev, torch.tensor([10.0]), *path, SPEC, STEP, braking=4.0)
+    assert hit[0, 0].tolist() == [0.0, 0.0, 0.0, 1.0, 1.0, 1.0]
+    assert vehicle_events(bev, torch.tensor([10.0]), *path, SPEC, STEP, braking=0.0).max() == 0
+    with pytest.raises(ValueError, match=">= 0"):
+        vehicle_events(bev, torch.tensor([10.0]), *path, SPEC, STEP, braking=-1.0)
+
+
+def test_braking_leaves_the_cars_behind_at_constant_velocity() -> None:
+    """The car closing from behind (next test) is met at the same steps whether or not the
+    check lets the cars ahead brake: only cells ahead of the ego brake."""
+    bev = drawn_car((-18.0, -13.0), (-1.0, 1.0), relative=10.0)
+    path = straight_path(0.0, 0.0)
+    plain = vehicle_events(bev, torch.tensor([0.0]), *path, SPEC, STEP)
+    braked = vehicle_events(bev, torch.tensor([0.0]), *path, SPEC, STEP, braking=6.0)
+    assert braked.tolist() == plain.tolist() and plain.max() == 1.0
+
+
 def test_a_car_closing_from_behind_meets_a_stopped_ego() -> None:
     """Its cells at -17.5 to -13.5 m, 10 m/s: one lies within 3 m of the ego's centre from
     1.05 s (after step 1's last sub-step, 1.0 s) to 2.05 s, when it has passed through (the
@@ -89,6 +113,36 @@ def test_vehicle_cells_read_positions_and_absolute_velocities() -> None:
     assert empty.max() == 0.0
 
 
+def frozen_traffic_rollout(
+    env, seed: int, plans: np.ndarray, acceleration: float, brakings: tuple[float, ...] = (0.0,)
+):
+    """``env``'s route of ``seed`` after three cruising steps, every other vehicle then held at
+    ``acceleration`` [m/s²] without steering: the simulator's own rollout of ``plans`` ``(N, H,
+    3)`` (``OraclePredictor``) and, per value of ``brakings``, the check's flags ``(1, N, H)``."""
+    obs, _ = env.reset(seed=seed)
+    for _ in range(3):
+        obs, *_ = env.step(np.array([0.0, 0.3, 0.0], np.float32))
+    for vehicle in env.unwrapped.road.vehicles:
+        if vehicle is not env.unwrapped.vehicle:
+            vehicle.act = lambda action=None: None
+            vehicle.action = {"steering": 0.0, "acceleration": acceleration}
+    prediction = OraclePredictor().predict_candidates(env, torch.from_numpy(plans)[None])
+    spec = RasterSpec.from_config(env.unwrapped.config["observation"])
+    hits = {
+        braking: vehicle_events(
+            torch.from_numpy(obs["bev"])[None],
+            torch.tensor([float(obs["ego"][0])]),
+            prediction.displacement,
+            prediction.heading_change,
+            spec,
+            1.0 / env.unwrapped.config["policy_frequency"],
+            braking=braking,
+        )
+        for braking in brakings
+    }
+    return prediction, hits
+
+
 def test_the_check_agrees_with_the_simulator_when_its_traffic_holds_speed_and_heading() -> None:
     """Highway traffic frozen to constant velocity (no IDM or lane changes), candidates rolled
     out in the simulator itself: every step the check flags first is the step the simulator's
@@ -96,7 +150,6 @@ def test_the_check_agrees_with_the_simulator_when_its_traffic_holds_speed_and_he
     flagged."""
     env = make_env("rawmpc/highway-v0", {})
     spec = RasterSpec.from_config(env.unwrapped.config["observation"])
-    step = 1.0 / env.unwrapped.config["policy_frequency"]
     plans = np.zeros((6, 10, 3), np.float32)
     # Cruise, full brake, full throttle, drift right, drift left, soft brake: held 10 steps.
     plans[:] = np.array(
@@ -104,23 +157,8 @@ def test_the_check_agrees_with_the_simulator_when_its_traffic_holds_speed_and_he
     )[:, None]
     flagged = collisions = 0
     for seed in range(8):
-        obs, _ = env.reset(seed=seed)
-        for _ in range(3):
-            obs, *_ = env.step(np.array([0.0, 0.3, 0.0], np.float32))
-        road = env.unwrapped.road
-        for vehicle in road.vehicles:
-            if vehicle is not env.unwrapped.vehicle:
-                vehicle.act = lambda action=None: None
-                vehicle.action = {"steering": 0.0, "acceleration": 0.0}
-        prediction = OraclePredictor().predict_candidates(env, torch.from_numpy(plans)[None])
-        hit = vehicle_events(
-            torch.from_numpy(obs["bev"])[None],
-            torch.tensor([float(obs["ego"][0])]),
-            prediction.displacement,
-            prediction.heading_change,
-            spec,
-            step,
-        )
+        prediction, hits = frozen_traffic_rollout(env, seed, plans, acceleration=0.0)
+        hit = hits[0.0]
         for i in range(len(plans)):
             simulated = torch.nonzero(prediction.events[0, i, :, VEHICLE] > 0).flatten()
             checked = torch.nonzero(hit[0, i]).flatten()
@@ -133,6 +171,37 @@ def test_the_check_agrees_with_the_simulator_when_its_traffic_holds_speed_and_he
                     assert len(checked), (seed, i)
     env.close()
     assert flagged >= 10 and collisions > flagged  # some collisions lie beyond the view
+
+
+def test_the_braking_check_foresees_the_collisions_of_traffic_that_brakes() -> None:
+    """The simulator's traffic frozen to braking at 3 m/s² (none stops within the horizon),
+    the collisions whose ego position lies in view: with ``braking=3`` the check flags at least
+    three in four at their step or before it, at constant velocity (``braking=0``) at most half.
+    (The ones it misses here are corners clipped during a lane change, which the simulator's
+    rotated rectangles meet and the footprint over 1 m cells does not.)"""
+    env = make_env("rawmpc/highway-v0", {})
+    spec = RasterSpec.from_config(env.unwrapped.config["observation"])
+    plans = np.zeros((5, 10, 3), np.float32)
+    plans[:] = np.array([[0, 0.3, 0], [0, 0.6, 0], [0, 1, 0], [0.03, 0.6, 0], [-0.03, 0.6, 0]])[
+        :, None
+    ]
+    missed = {0.0: 0, 3.0: 0}
+    collisions = 0
+    for seed in range(12):
+        prediction, hits = frozen_traffic_rollout(env, seed, plans, -3.0, tuple(missed))
+        for i in range(len(plans)):
+            simulated = torch.nonzero(prediction.events[0, i, :, VEHICLE] > 0).flatten()
+            if not len(simulated) or prediction.displacement[0, i, simulated[0], 0] >= (
+                spec.ahead - 2.5
+            ):
+                continue
+            collisions += 1
+            for braking, hit in hits.items():
+                checked = torch.nonzero(hit[0, i, : simulated[0] + 1]).flatten()
+                missed[braking] += not len(checked)
+    env.close()
+    assert collisions >= 8
+    assert missed[3.0] <= collisions / 4 and missed[0.0] >= collisions / 2
 
 
 def test_the_checked_predictor_only_raises_the_vehicle_collision_event() -> None:

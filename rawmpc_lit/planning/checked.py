@@ -92,7 +92,7 @@ def path_checks(
     if planner["map_check"]:
         checks.append(StaticMapCheck(sensor))
     if planner["vehicle_check"]:
-        checks.append(VehicleCheck(sensor, step_seconds))
+        checks.append(VehicleCheck(sensor, step_seconds, planner["vehicle_check_braking"]))
     return checks
 
 

@@ -8,8 +8,11 @@ its vehicle's velocity and lays the ego footprint, at each pose the world model 
 them: ``collision_vehicle`` is 1 at a step where some cell lies under the footprint at that
 step's time, or between it and the previous step (poses and times interpolated as in
 ``map_check``). A cell stands for a square of one ``resolution``, so the footprint is widened by
-half of one. This is what happens if everyone in view holds speed and heading; braking, turning
-and vehicles out of view are left to the world model.
+half of one. This is what happens if everyone in view holds speed and heading; turning and
+vehicles out of view are left to the world model. With ``braking`` [m/s²]
+(``planner.vehicle_check_braking``; 0 by default) each vehicle cell ahead of the ego is also moved
+on braking at that rate along its velocity until it stops, and a step meets a vehicle if either
+future does: the lead vehicle that brakes, which the constant-velocity future misses.
 """
 
 from __future__ import annotations
@@ -42,6 +45,19 @@ def vehicle_cells(
     return position, velocity, held
 
 
+def braked_positions(
+    position: torch.Tensor, velocity: torch.Tensor, times: torch.Tensor, braking: float
+) -> torch.Tensor:
+    """Cells at ``position`` ``(B, M, 2)`` moving at ``velocity`` ``(B, M, 2)`` that brake at
+    ``braking`` [m/s²] along it until they stop: where they are at ``times`` ``(H, S)`` [s]
+    ``(B, M, H, S, 2)``."""
+    speed = torch.linalg.vector_norm(velocity, dim=-1)  # (B, M)
+    direction = velocity / speed.clamp_min(1e-6)[..., None]
+    moving = torch.minimum(times, (speed / braking)[..., None, None])  # (B, M, H, S)
+    travelled = speed[..., None, None] * moving - braking / 2 * moving**2
+    return position[:, :, None, None] + direction[:, :, None, None] * travelled[..., None]
+
+
 def vehicle_events(
     bev: torch.Tensor,
     ego_speed: torch.Tensor,
@@ -51,10 +67,14 @@ def vehicle_events(
     step_seconds: float,
     length: float = EGO_LENGTH,
     width: float = EGO_WIDTH,
+    braking: float = 0.0,
 ) -> torch.Tensor:
     """Whether the predicted poses ``(B, N, H, 2)``, ``(B, N, H)`` meet a vehicle of the current
-    frame ``bev`` moved on at constant velocity (module docstring): ``(B, N, H)`` in {0, 1}.
-    ``ego_speed`` ``(B,)`` [m/s]; ``step_seconds``: the time between two predicted steps."""
+    frame ``bev`` moved on at constant velocity, or ahead of the ego braking at ``braking``
+    [m/s²] if positive (module docstring): ``(B, N, H)`` in {0, 1}. ``ego_speed`` ``(B,)``
+    [m/s]; ``step_seconds``: the time between two predicted steps."""
+    if braking < 0:
+        raise ValueError(f"braking is a deceleration [m/s²], >= 0: got {braking}")
     bev, ego_speed = bev.to(displacement.dtype), ego_speed.to(displacement.dtype)
     position, velocity, held = vehicle_cells(bev, ego_speed, spec)
     horizon = displacement.shape[-2]
@@ -63,6 +83,9 @@ def vehicle_events(
     steps = torch.arange(horizon, dtype=poses.dtype, device=poses.device)
     times = (steps[:, None] + share) * step_seconds  # (H, S)
     moved = position[:, :, None, None] + velocity[:, :, None, None] * times[..., None]
+    if braking > 0:
+        moved = torch.cat([moved, braked_positions(position, velocity, times, braking)], dim=1)
+        held = torch.cat([held, held & (position[..., 0] > 0)], dim=1)
     offset = moved[:, None].movedim(2, -2) - poses[..., None, :]  # (B, N, H, S, M, 2)
     c, s = torch.cos(headings)[..., None], torch.sin(headings)[..., None]
     along = offset[..., 0] * c + offset[..., 1] * s
@@ -75,17 +98,22 @@ def vehicle_events(
 
 class VehicleCheck:
     """The traffic check as a ``PathCheck`` (``checked``): the predicted path's
-    ``collision_vehicle`` against the current frame's vehicles at constant velocity."""
+    ``collision_vehicle`` against the current frame's vehicles at constant velocity, and those
+    ahead also braking at ``braking`` [m/s²] if positive."""
 
-    def __init__(self, spec: RasterSpec, step_seconds: float) -> None:
+    def __init__(self, spec: RasterSpec, step_seconds: float, braking: float = 0.0) -> None:
         if step_seconds <= 0:
             raise ValueError(f"step_seconds must be positive, got {step_seconds}")
+        if braking < 0:
+            raise ValueError(
+                f"planner.vehicle_check_braking is a deceleration [m/s²], >= 0: got {braking}"
+            )
         if not spec.velocity_channels:
             raise ValueError(
                 "planner.vehicle_check needs the sensor's velocity channels "
                 "(env.config.observation.velocity_channels=true)"
             )
-        self.spec, self.step_seconds = spec, step_seconds
+        self.spec, self.step_seconds, self.braking = spec, step_seconds, braking
 
     def __call__(self, context: History, prediction: Prediction) -> dict[str, torch.Tensor]:
         hit = vehicle_events(
@@ -95,5 +123,6 @@ class VehicleCheck:
             prediction.heading_change,
             self.spec,
             self.step_seconds,
+            braking=self.braking,
         )
         return {"collision_vehicle": hit}

@@ -72,6 +72,7 @@ def trainer_device(cfg: DictConfig) -> torch.device:
     "planner.calibrated_events",
     "planner.map_check",
     "planner.vehicle_check",
+    "planner.vehicle_check_braking",
     "planner.kinematic_ego",
     "proposer.supervision",
     "proposer.states",
