@@ -4,6 +4,8 @@ Counted: every matrix product of the encoder (patch embedding, ego MLP), the tra
 (projections, attention scores and mixing, feed-forward) over the history pass and the rollout,
 the next-state head, and the decoders run while planning (segmentation logits ``Z_c``, events,
 ego state). Not counted: element-wise work (norms, activations, softmax), which is small.
+torch's own count of a ``laptop`` decision (``FlopCounterMode``) is within 5 % of it
+(``tests/test_bench_plan.py``).
 """
 
 from __future__ import annotations
