@@ -37,6 +37,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import torch
+from highway_env.road.road import Road
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
@@ -166,7 +167,7 @@ def probe_before_collision(
     return Replay(probes, traffic)
 
 
-def traffic_snapshot(road) -> TrafficSnapshot:
+def traffic_snapshot(road: Road) -> TrafficSnapshot:
     """Each vehicle of ``road``'s speed, lane and target lane (its own lane if it steers to no
     other), keyed by the vehicle's ``id``."""
     return {
