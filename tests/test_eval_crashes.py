@@ -144,7 +144,7 @@ def test_a_barrier_hit_is_a_static_collision(barrier_hit) -> None:
     replay = probe_before_collision(
         straight_agent(), env, seed, actions, [1], random_proposals(3, HORIZON), WEIGHTS
     )
-    assert collision_kind(env) == "static"
+    assert collision_kind(env)[0] == "static"
     # Full throttle down its lane: the ego neither braked nor changed lane, and a barrier has
     # no manoeuvre.
     assert describe_collision(env, replay.traffic, 2, 2.0) == Collision("static", None, "steady")

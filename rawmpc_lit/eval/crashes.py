@@ -212,16 +212,11 @@ def relative_kind(offset: np.ndarray, heading: float, overlap: float) -> str:
     return "front" if along > 0 else "rear"
 
 
-def collision_kind(env: gym.Env) -> str:
+def collision_kind(env: gym.Env) -> tuple[str, object]:
     """What the ego of ``env``, which has just collided, hit (its ``event_monitor``'s
-    ``collision_partner``): ``"static"`` for what the monitor counts as ``collision_static`` (an
-    obstacle, a vehicle standing still), else that vehicle's place around the ego
-    (``relative_kind``, overlapping sideways within half the two vehicles' widths)."""
-    kind, _ = _kind_and_partner(env)
-    return kind
-
-
-def _kind_and_partner(env: gym.Env) -> tuple[str, object]:
+    ``collision_partner``), and that partner: ``"static"`` for what the monitor counts as
+    ``collision_static`` (an obstacle, a vehicle standing still), else that vehicle's place around
+    the ego (``relative_kind``, overlapping sideways within half the two vehicles' widths)."""
     scenario = env.unwrapped
     ego, monitor = scenario.vehicle, scenario.event_monitor
     partner = monitor.collision_partner(scenario.road, ego)
@@ -242,7 +237,7 @@ def describe_collision(
     if window < 1:
         raise ValueError(f"the window is policy steps, >= 1: got {window}")
     scenario = env.unwrapped
-    kind, partner = _kind_and_partner(env)
+    kind, partner = collision_kind(env)
     recent = traffic[-window - 1 :]
     step_seconds = 1.0 / scenario.config["policy_frequency"]
 
