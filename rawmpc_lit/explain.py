@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
+from typing import get_type_hints
 
 import hydra
 from omegaconf import DictConfig
@@ -25,13 +26,26 @@ from rawmpc_lit.paths import CONFIG_DIR
 log = logging.getLogger(__name__)
 
 
+def require_planning(cfg: DictConfig, agent: object | None = None) -> None:
+    """Stop unless the agent plans (has a ``controller``): before any training, from the class
+    ``agent.build`` is annotated to return, and once built, from the agent itself (a builder
+    without a return annotation)."""
+    if agent is None:
+        built = get_type_hints(hydra.utils.get_method(cfg.agent.build)).get("return")
+        plans = built is None or "controller" in get_type_hints(built)
+    else:
+        plans = getattr(agent, "controller", None) is not None
+    if not plans:
+        raise ValueError(f"agent {cfg.agent.name!r} does not plan; explain needs a planning agent")
+
+
 def explain(cfg: DictConfig) -> tuple[Path, Path]:
     e = cfg.explain
     node = scenario_config(cfg, e.scenario)  # a misspelt scenario stops here, before any training
+    require_planning(cfg)
     agent = build_agent(cfg, trained_run(cfg), e.route_seed)
-    controller = getattr(agent, "controller", None)
-    if controller is None:
-        raise ValueError(f"agent {cfg.agent.name!r} does not plan; explain needs a planning agent")
+    require_planning(cfg, agent)
+    controller = agent.controller
     if hasattr(controller.predictor, "masks"):
         controller.predictor.masks = True  # decode the predicted segmentation too
     env = make_env(node["id"], {**node["config"], **agent.env_config})

@@ -463,6 +463,20 @@ def test_explain_refuses_a_misspelt_scenario_before_training(tmp_path) -> None:
     assert not (tmp_path / "run").exists()  # nothing was trained for it
 
 
+@pytest.mark.parametrize("agent", ["bc", "ppo", "mbrl", "idm"])
+def test_explain_refuses_an_agent_that_does_not_plan_before_training(tmp_path, agent) -> None:
+    from rawmpc_lit.explain import explain
+
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose(
+            config_name="explain",
+            overrides=["scale=smoke", f"agent={agent}", f"run_dir={tmp_path / 'run'}"],
+        )
+    with pytest.raises(ValueError, match=f"agent '{agent}' does not plan"):
+        explain(cfg)
+    assert not (tmp_path / "run").exists()  # nothing was trained for it
+
+
 def test_every_scenario_is_seen_through_the_configured_sensor(tmp_path) -> None:
     for velocity, channels in (("true", 7), ("false", 5)):
         cfg = eval_cfg(tmp_path, f"env.config.observation.velocity_channels={velocity}")

@@ -36,6 +36,7 @@ class IDMAgent:
 
 class OracleAgent:
     env_config: Mapping[str, Any] = {}
+    controller: PredictiveController
 
     def __init__(
         self,

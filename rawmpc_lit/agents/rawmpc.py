@@ -36,6 +36,7 @@ class PlanningAgent:
     (``planning.cost.risk_aware_cost``)."""
 
     env_config: Mapping[str, Any] = {}
+    controller: PredictiveController
 
     def __init__(
         self,
