@@ -203,10 +203,19 @@ def test_policy_observation_drops_seg_and_keeps_shapes() -> None:
 
 
 @pytest.mark.parametrize(
-    ("budget", "n_steps", "n_envs"), [(160, 256, 1), (3000, 256, 2), (200_000, 2048, 16), (7, 4, 2)]
+    ("budget", "n_steps", "n_envs", "expected"),
+    [
+        (160, 256, 1, (160, 160)),  # one rollout, shrunk to the budget
+        (3000, 256, 2, (250, 3000)),  # 6 rollouts of 250 x 2 fill it exactly
+        (200_000, 2048, 16, (1785, 199_920)),  # 7 rollouts of 1785 x 16
+        (7, 4, 2, (3, 6)),  # one rollout of 3 x 2; a 4th step per env would exceed it
+    ],
 )
-def test_rollout_sizes_never_exceed_the_budget(budget: int, n_steps: int, n_envs: int) -> None:
+def test_rollout_sizes_never_exceed_the_budget(
+    budget: int, n_steps: int, n_envs: int, expected: tuple[int, int]
+) -> None:
     steps, total = rollout_sizes(budget, n_steps, n_envs)
+    assert (steps, total) == expected
     assert 1 <= steps <= n_steps
     assert total % (steps * n_envs) == 0
     assert budget - steps * n_envs < total <= budget

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import lightning as L
 import pytest
@@ -144,17 +143,29 @@ def test_a_checkpoint_from_before_the_model_switches_keeps_its_dynamics(tmp_path
     assert fresh.model.cfg == module.model.cfg  # a checkpoint that saved them keeps them
 
 
-@pytest.mark.parametrize("p", [0.002, 0.05, 0.3, 0.9])
-@pytest.mark.parametrize("w", [1.0, 6.5, 100.0])
-def test_the_shift_undoes_a_weighted_bce_on_its_minimiser(p: float, w: float) -> None:
-    """The logit that minimises a BCE whose positives weigh ``w``, on events of rate ``p``,
-    is ``log(w p / (1 - p))``; shifted by ``-log w`` its sigmoid is ``p`` again."""
-    logit = torch.tensor(math.log(w * p / (1 - p)), dtype=torch.float64, requires_grad=True)
-    target, weight = torch.tensor(p, dtype=torch.float64), torch.tensor(w, dtype=torch.float64)
-    loss = F.binary_cross_entropy_with_logits(logit, target, pos_weight=weight)
+@pytest.mark.parametrize("positives", [1, 10, 60, 99])
+def test_the_calibrated_head_reads_the_weighted_bce_minimiser_as_the_event_rate(
+    positives: int,
+) -> None:
+    """Events seen on ``p = positives / 200`` of the steps: the module weighs their positives
+    ``w = (1 - p) / p`` (``event_pos_weight``), a BCE so weighted is minimised by ``logit = log(w p
+    / (1 - p)) = 0``, and the calibrated head's shift (``calibrate_events``) reads that logit as
+    ``p`` again."""
+    module = WorldModelModule(
+        dataclasses.asdict(preset("smoke")), event_balance=True, max_event_pos_weight=1000.0
+    )
+    module.event_positives.fill_(positives)
+    module.event_steps.fill_(200)
+    p = positives / 200
+    weight = module.event_pos_weight().double()
+    torch.testing.assert_close(weight, torch.full_like(weight, (1 - p) / p))
+    logit = torch.zeros_like(weight, requires_grad=True)
+    loss = F.binary_cross_entropy_with_logits(logit, torch.full_like(logit, p), pos_weight=weight)
     (grad,) = torch.autograd.grad(loss, logit)
-    assert abs(grad.item()) < 1e-12  # the weighted BCE's minimiser
-    assert torch.sigmoid(logit - math.log(w)).item() == pytest.approx(p, rel=1e-9)
+    assert grad.abs().max().item() < 1e-6  # 0 is the weighted BCE's minimiser (w is float32)
+    shift = module.calibrate_events(True).event_logit_shift.double()
+    torch.testing.assert_close(torch.sigmoid(logit.detach() + shift), torch.full_like(shift, p))
+    assert not module.calibrate_events(False).event_logit_shift.any()  # off: the head as decoded
 
 
 def test_calibrated_events_shift_the_predicted_logits_by_minus_log_the_weight() -> None:
