@@ -11,11 +11,11 @@ from helpers import BEV_SHAPE, WEIGHTS, buffer, world_model
 from rawmpc_lit.env.raster import DEFAULT_SENSOR
 from rawmpc_lit.lit import labelling
 from rawmpc_lit.lit.labelling import LABEL_CHUNK, label_states, ranked_candidates, save_whole
-from rawmpc_lit.planning.checked import CheckedPredictor
-from rawmpc_lit.planning.cost import risk_aware_cost
+from rawmpc_lit.planning.checked import world_model_predictor
+from rawmpc_lit.planning.controller import PredictiveController
 from rawmpc_lit.planning.ego_kinematics import EgoKinematics
 from rawmpc_lit.planning.map_check import StaticMapCheck
-from rawmpc_lit.planning.predictors import History, LearnedPredictor
+from rawmpc_lit.planning.predictors import History
 from rawmpc_lit.planning.vehicle_check import VehicleCheck
 
 CHECKS = {
@@ -25,25 +25,28 @@ CHECKS = {
 }
 
 
+@pytest.mark.parametrize("terminal", [(), ("collision_vehicle",)], ids=["", "terminal"])
 @pytest.mark.parametrize("checks", CHECKS.values(), ids=CHECKS.keys())
-def test_candidates_are_ranked_by_the_cost_the_agent_plans_with(checks) -> None:
-    """The path checks included where they are on; cheapest first, each with its own cost."""
+def test_candidates_are_ranked_by_the_cost_the_agent_plans_with(checks, terminal) -> None:
+    """The labels' ranking is the agent's decision: the controller the agent plans with (its
+    path checks and route-ending events included) scores the same candidates, its argmin is the
+    cheapest label, and the labels are all its candidates in the order of its costs."""
     model, h = world_model(), 5
     torch.manual_seed(1)
     history = History(torch.rand(2, h, *BEV_SHAPE), torch.randn(2, h, 7), torch.rand(2, h - 1, 3))
     candidates = torch.rand(2, 12, 3, 3)
-    plans, costs = ranked_candidates(model, WEIGHTS, history, candidates, checks)
-    predictor = LearnedPredictor(model)
-    if checks:
-        predictor = CheckedPredictor(predictor, checks)
-    prediction = predictor.predict_candidates(history, candidates)
-    expected = risk_aware_cost(
-        predictor.goal(history), prediction.displacement, prediction.events, WEIGHTS
-    ).total
+    plans, costs = ranked_candidates(
+        model, WEIGHTS, history, candidates, checks, terminal_events=terminal
+    )
+    agent = PredictiveController(
+        world_model_predictor(model, checks), WEIGHTS, terminal_events=terminal
+    )
+    plan = agent.plan(history, candidates)
+    torch.testing.assert_close(plans[:, 0], plan.actions)
     for b in range(2):
-        order = expected[b].argsort()
+        order = plan.cost.total[b].argsort()
         torch.testing.assert_close(plans[b], candidates[b, order])
-        torch.testing.assert_close(costs[b], expected[b, order])
+        torch.testing.assert_close(costs[b], plan.cost.total[b, order])
     assert (costs.diff(dim=1) >= 0).all()
     assert not plans.is_inference() and not costs.is_inference()
 
