@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import runpy
 import subprocess
@@ -415,5 +416,14 @@ def test_counterfactual_branches_come_out_of_the_online_budget(tmp_path) -> None
         return False
 
     assert all(stored_as_an_episode(branch) for branch in rollout.branches)
-    data.collect_online(policy)
+    # The next epoch asks for what is left of the budget, at most an epoch's 72 frames; half of
+    # them drive the batch (2 envs), and its branches count against the budget too.
+    before = data.collected["online"]
+    frames = min(72, data.online_budget - before)
+    second = data.collect_online(policy)
+    assert second.num_steps == 2 * math.ceil(frames / 2 / 2)
+    assert data.collected["online"] == before + second.num_steps + second.branch_steps
     assert data.collected["online"] >= 0.75 * data.online_budget
+    while data.collected["online"] < data.online_budget:  # what is left, then nothing more
+        data.collect_online(policy)
+    assert data.collect_online(policy) is None
