@@ -16,15 +16,28 @@ def reset(weather, seed: int = 2, **config):
     return env, obs
 
 
+def within_binomial(share: float, p: float, n: int) -> bool:
+    """``share`` of ``n`` draws within 4 standard deviations of a rate ``p``."""
+    return abs(share - p) <= 4 * np.sqrt(p * (1 - p) / n)
+
+
 def test_rain_degrades_the_raster_not_the_labels() -> None:
+    """The preset's noise and dropout, measured: dropped cells are zero on every channel, and on
+    the signed velocity channels of cells with nothing on them the noise is ``N(0, std)``."""
+    rain = WEATHER_PRESETS["rainy"]
     _, sunny = reset("sunny")
     _, rainy = reset("rainy")
     np.testing.assert_array_equal(sunny["seg"], rainy["seg"])  # same scene, same ground truth
-    assert not np.array_equal(sunny["bev"], rainy["bev"])
     occupancy = rainy["bev"][: len(BEV_CHANNELS)]  # the velocity channels after them are signed
     assert occupancy.min() >= 0.0 and np.abs(rainy["bev"]).max() <= 1.0
-    noise = np.abs(rainy["bev"] - sunny["bev"])
-    assert 0.02 < float(noise.mean()) < 0.2
+    kept = rainy["bev"].any(axis=0)
+    assert within_binomial(float((~kept).mean()), rain.raster_dropout, kept.size)
+    velocity = slice(len(BEV_CHANNELS), None)
+    empty = (sunny["bev"][velocity] == 0).all(axis=0) & kept
+    noise = rainy["bev"][velocity][:, empty]
+    assert noise.size > 5000
+    assert abs(float(noise.mean())) < 4 * rain.raster_noise_std / np.sqrt(noise.size)
+    assert float(noise.std()) == pytest.approx(rain.raster_noise_std, rel=0.03)
 
 
 def test_dropout_zeroes_whole_cells() -> None:
@@ -32,7 +45,7 @@ def test_dropout_zeroes_whole_cells() -> None:
     dead = (obs["bev"] == 0).all(axis=0)
     _, clean = reset("sunny")
     alive_before = clean["bev"].any(axis=0)
-    assert 0.2 < dead[alive_before].mean() < 0.4
+    assert within_binomial(float(dead[alive_before].mean()), 0.3, int(alive_before.sum()))
 
 
 def test_short_sensing_range_hides_far_vehicles_from_the_raster_only() -> None:
