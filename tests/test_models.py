@@ -12,6 +12,7 @@ from rawmpc_lit.models import WorldModel, WorldModelConfig, world_model_losses
 from rawmpc_lit.models.encoders import ActionEncoder
 from rawmpc_lit.models.transformer import block_causal_mask
 from rawmpc_lit.models.world_model import (
+    RESIDUAL_INIT_SCALE,
     balanced_event_weights,
     class_balanced_weights,
     ego_frame_targets,
@@ -223,19 +224,30 @@ def test_rollout_does_not_depend_on_later_actions() -> None:
     assert not torch.allclose(a.events[:, :, 3:], b.events[:, :, 3:])
 
 
-@pytest.mark.parametrize("residual", [True, False])
-def test_untrained_residual_dynamics_hold_the_current_state(residual: bool) -> None:
-    torch.manual_seed(0)
-    model = WorldModel(preset("smoke", residual_dynamics=residual)).eval()
-    batch = random_batch(model.cfg, horizon=0)
+def test_untrained_residual_dynamics_hold_the_current_state() -> None:
+    """Built from the same seed, the two models differ only in the next-state projection: the
+    residual one's weights are the plain one's times ``RESIDUAL_INIT_SCALE`` and its bias is
+    zero, so its first step adds exactly that share of the plain step (less the bias) to the
+    current state, where the plain model replaces the state altogether."""
+    models = {}
+    for residual in (True, False):
+        torch.manual_seed(0)
+        models[residual] = WorldModel(preset("smoke", residual_dynamics=residual)).eval()
+    batch, plans = random_batch(models[True].cfg, horizon=0), torch.rand(1, 3, 6, 3)
+    start, first = {}, {}
     with torch.no_grad():
-        cache, state = model.encode_history(batch["bev"], batch["ego"], batch["actions"])
-        states = model.rollout(cache, state, torch.rand(1, 3, 6, 3))
-    drift = (states - state[:, None, None]).norm(dim=(-2, -1)) / state.norm()
-    if residual:  # each step adds about 1 % of a fresh projection's change
-        assert 0 < drift.min() and drift.max() < 0.1
-    else:  # a fresh projection: the next state is nothing like the current one
-        assert drift.min() > 0.5
+        for residual, model in models.items():
+            cache, state = model.encode_history(batch["bev"], batch["ego"], batch["actions"])
+            states = model.rollout(cache, state, plans)
+            start[residual], first[residual] = state, states[:, :, 0]
+            drift = (states - state[:, None, None]).norm(dim=(-2, -1)) / state.norm()
+            if residual:
+                assert 0 < drift.min() and drift.max() < 0.1
+            else:  # a fresh projection: the next state is nothing like the current one
+                assert drift.min() > 0.5
+    torch.testing.assert_close(start[True], start[False])  # the same encoder
+    plain_step = first[False] - models[False].next_state.bias
+    torch.testing.assert_close(first[True] - start[True][:, None], RESIDUAL_INIT_SCALE * plain_step)
 
 
 def test_block_causal_mask_with_context_window() -> None:
