@@ -339,11 +339,21 @@ def test_an_agent_without_training_refuses_a_seed_that_is_not_an_integer(tmp_pat
 def test_evaluate_idm_writes_a_summary_with_every_metric(tmp_path) -> None:
     summary = evaluate(eval_cfg(tmp_path, "agent=idm", "eval.scenarios=[highway,merge]"))
     row = summary.iloc[0]
-    assert row["DS/n"] == 2 and 0 <= row["DS/mean"] <= 100
-    assert 0 <= row["SR/mean"] <= 100 and np.isfinite(row["Comfortness/mean"])
+    assert row["DS/n"] == 2
+    filed = route_means(tmp_path, "driving_score", "success", "comfortness")
+    assert row["DS/mean"] == pytest.approx(filed["driving_score"])  # the summary is its routes'
+    assert row["SR/mean"] == pytest.approx(100 * filed["success"])
+    assert row["Comfortness/mean"] == pytest.approx(filed["comfortness"])
     assert row["PDMS/n"] >= 1
     assert (tmp_path / "out" / "summary.md").read_text().startswith("| agent")
     assert len(list((tmp_path / "out" / "trajectories").glob("*.npz"))) == 2
+
+
+def route_means(tmp_path: Path, *metrics: str) -> dict[str, float]:
+    """The mean over the routes filed in ``eval_cfg``'s store of each of ``metrics``."""
+    rows = ResultStore(tmp_path / "results.sqlite").frame(metric=metrics)
+    assert set(rows.metric) == set(metrics)
+    return rows.groupby("metric").value.mean().to_dict()
 
 
 def evaluate_command(*overrides: str) -> tuple[list[str], dict[str, str]]:
@@ -506,5 +516,7 @@ def test_every_learning_baseline_trains_at_smoke_scale_and_is_evaluated(tmp_path
     summary = evaluate(eval_cfg(tmp_path, f"agent={agent}"))
     row = summary.iloc[0]
     assert row["agent"] == agent and row["DS/n"] == 1
-    assert 0 <= row["DS/mean"] <= row["RC/mean"] <= 100
+    filed = route_means(tmp_path, "driving_score", "route_completion")
+    assert row["DS/mean"] == pytest.approx(filed["driving_score"])  # its one route's
+    assert row["RC/mean"] == pytest.approx(filed["route_completion"])
     assert (tmp_path / "run" / "summary.json").exists()
