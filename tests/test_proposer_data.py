@@ -92,18 +92,18 @@ def test_each_batch_draws_one_of_a_states_positives_uniformly() -> None:
 
 
 def distil_and_score(
-    labels: dict[str, torch.Tensor], horizon: int, steer_scale: float = 1.0
+    labels: dict[str, torch.Tensor], horizon: int, steer_scale: float = 1.0, steps: int = 300
 ) -> tuple[ProposerModule, dict[str, float]]:
-    """A proposer trained for 300 steps of 16 on ``labels``, and its validation scores on all
-    of them."""
+    """A proposer trained for ``steps`` steps of 16 on ``labels``, and its validation scores on
+    all of them."""
     module = ProposerModule(
-        world_model(), horizon=horizon, lr=3e-3, max_steps=300, steer_scale=steer_scale
+        world_model(), horizon=horizon, lr=3e-3, max_steps=steps, steer_scale=steer_scale
     )
     trainer = L.Trainer(
-        max_steps=300, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+        max_steps=steps, logger=False, enable_checkpointing=False, enable_progress_bar=False,
         enable_model_summary=False,
     )  # fmt: skip
-    trainer.fit(module, torch.utils.data.DataLoader(LabelledBatches(labels, 16, 300, 0), None))
+    trainer.fit(module, torch.utils.data.DataLoader(LabelledBatches(labels, 16, steps, 0), None))
     batch = torch.utils.data.DataLoader([labels], batch_size=None)
     return module, trainer.validate(module, batch, verbose=False)[0]
 
@@ -158,7 +158,9 @@ def test_steer_r2_scores_how_much_of_the_labels_steering_the_proposer_follows(
 ) -> None:
     """Two kinds of state labelled with the same pedals and opposite steering (+-0.04, a lane
     change's): val_steer_r2 is 1 - the steer MSE of the prior mean's plan over the labels' steer
-    variance (0.04^2), and it is no score where the labels' steer is constant."""
+    variance (0.04^2), and it is no score where the labels' steer is constant. In the paper's
+    unit (1) a +-0.04 steer weighs little in Eq. 15's reconstruction and is fitted late: 300 steps
+    gave an R^2 of 0.62 on one machine and over 0.9 on another, 900 steps over 0.98 on both."""
     horizon, n = 4, 32
     full = torch.arange(n) % 2 == 1
     left, right = torch.tensor([-0.04, 0.3, 0.0]), torch.tensor([0.04, 0.3, 0.0])
@@ -169,7 +171,7 @@ def test_steer_r2_scores_how_much_of_the_labels_steering_the_proposer_follows(
         "positives": positive[:, None],
         "negatives": torch.full((n, 3, horizon, 3), 0.5),
     }
-    module, scores = distil_and_score(labels, horizon, steer_scale)
+    module, scores = distil_and_score(labels, horizon, steer_scale, steps=900)
     with torch.no_grad():
         context = module.proposer.condition(labels["bev"].float(), labels["ego"])
         mean_plan = module.proposer.decode(context, module.proposer.conditional_prior(context).mu)
