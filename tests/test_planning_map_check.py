@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 import torch
 from helpers import BEV_SHAPE, preset, straight_path
 
@@ -161,3 +162,41 @@ def test_the_checked_predictor_only_raises_the_two_static_events() -> None:
     assert checked.model is model and checked.goal(history).shape == (2, 2)
     checked.masks = True
     assert inner.masks
+
+
+def barrier_beside(nearest_centre: float) -> torch.Tensor:
+    """``(1, C, 64, 64)``: road all over, a 2-cell-wide barrier 18-26 m ahead, its cells'
+    centres ``nearest_centre`` and one more metre right of the ego's centre."""
+    bev = torch.zeros(1, len(SPEC.channels), SPEC.rows, SPEC.cols)
+    forward = SPEC.ahead - (torch.arange(SPEC.rows) + 0.5) * SPEC.resolution
+    right = -SPEC.cols * SPEC.resolution / 2 + (torch.arange(SPEC.cols) + 0.5) * SPEC.resolution
+    f, r = torch.meshgrid(forward, right, indexing="ij")
+    bev[0, BEV_CHANNELS.index("road")] = 1.0
+    near = (r > nearest_centre - 0.5) & (r < nearest_centre + 1.5)
+    bev[0, BEV_CHANNELS.index("obstacles")] = ((f > 18.0) & (f < 26.0) & near).float()
+    return bev
+
+
+def test_the_clearance_widens_the_footprint_the_map_is_read_under() -> None:
+    """Straight on past the barrier: the footprint's right edge (1 m right of the centre) reads
+    the cover at 1 m, the one widened by a clearance ``c`` at ``1 + c`` m, interpolated between
+    the cell centres 1 m apart. Cells from 1.5 m: the barrier's edge lies between 0.5 and 1.5 m,
+    so the car may graze it: half covered at the edge, fully at 1.5 m. Cells from 2.5 m: at
+    least 0.5 m clear, which a clearance of 0.5 m keeps; one of 1 m reads half of it."""
+    path = straight_path(5.0, 0.0)
+    for nearest, clearance, cover in (
+        (1.5, 0.0, 0.5),
+        (1.5, 0.5, 1.0),
+        (2.5, 0.0, 0.0),
+        (2.5, 0.5, 0.0),
+        (2.5, 1.0, 0.5),
+    ):
+        static, off_road = map_events(barrier_beside(nearest), *path, SPEC, clearance)
+        torch.testing.assert_close(static.max(), torch.tensor(cover), msg=f"{nearest}, {clearance}")
+        assert off_road.max() == 0.0  # the road is read under the centre only
+    wide = footprint_points(torch.zeros(2), torch.tensor(0.0), 6.0, 3.0)
+    assert wide.shape == (6 * 4, 2)  # 1.2 m along and 1 m across: no 2 m barrier fits between
+    with pytest.raises(ValueError, match=">= 0"):
+        map_events(barrier_beside(1.5), *path, SPEC, -0.1)
+    with pytest.raises(ValueError, match=r"planner\.check_clearance"):
+        StaticMapCheck(SPEC, clearance=-0.1)

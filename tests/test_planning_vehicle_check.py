@@ -13,9 +13,10 @@ from helpers import BEV_SHAPE, preset, straight_path
 from rawmpc_lit.env import make_env
 from rawmpc_lit.env.events import EVENT_TYPES
 from rawmpc_lit.env.raster import BEV_CHANNELS, DEFAULT_SENSOR, VELOCITY_SCALE, RasterSpec
-from rawmpc_lit.models.world_model import WorldModel
-from rawmpc_lit.planning.checked import CheckedPredictor
+from rawmpc_lit.models.world_model import Prediction, WorldModel
+from rawmpc_lit.planning.checked import CheckedPredictor, path_checks
 from rawmpc_lit.planning.predictors import History, LearnedPredictor, OraclePredictor
+from rawmpc_lit.planning.settings import planner_settings
 from rawmpc_lit.planning.vehicle_check import VehicleCheck, vehicle_cells, vehicle_events
 
 SPEC = RasterSpec(velocity_channels=True)  # 64 x 64 cells of 1 m, 40 m ahead, 24 m behind
@@ -224,3 +225,56 @@ def test_the_checked_predictor_only_raises_the_vehicle_collision_event() -> None
         VehicleCheck(DEFAULT_SENSOR, 0.0)
     with pytest.raises(ValueError, match="velocity channels"):
         VehicleCheck(RasterSpec(), STEP)  # a sensor without them
+
+
+def test_the_clearance_meets_a_stopped_car_the_path_passes_too_close() -> None:
+    """A stopped car beside the path, its cells' centres 2.5 and 3.5 m right and 9.5-12.5 m
+    ahead (its edge between 1.5 and 2.5 m right), and the ego 0.6 m right of its lane's centre,
+    its own edge at 1.6 m: they may touch. Its nearest cells lie 1.9 m across, beyond the 1.5 m
+    (half the width and half a cell) the check reaches without a clearance and within the
+    2.0 m it reaches with 0.5 m: from step 2 (centres 6.25-10 m, within 3.5 m of 9.5) to step 3
+    (11.25-15 m), not step 4 (from 16.25 m)."""
+    bev = drawn_car((9.0, 13.0), (2.0, 4.0), relative=-10.0)
+    displacement, heading = straight_path(5.0, 0.0)
+    displacement = displacement + torch.tensor([0.0, 0.6])
+    speed = torch.tensor([10.0])
+    assert vehicle_events(bev, speed, displacement, heading, SPEC, STEP).max() == 0.0
+    hit = vehicle_events(bev, speed, displacement, heading, SPEC, STEP, clearance=0.5)
+    assert hit[0, 0].tolist() == [0.0, 1.0, 1.0, 0.0, 0.0, 0.0]
+    with pytest.raises(ValueError, match=">= 0"):
+        vehicle_events(bev, speed, displacement, heading, SPEC, STEP, clearance=-0.5)
+    with pytest.raises(ValueError, match=r"planner\.check_clearance"):
+        VehicleCheck(SPEC, STEP, clearance=-0.5)
+
+
+def test_the_planners_clearance_reaches_both_checks() -> None:
+    """``path_checks`` of a planner config with both checks: ``check_clearance`` 0.5 meets the
+    car of the test above and the barrier 1.5 m right fully (the map check's test), 0 does
+    neither; a negative one names the option."""
+    bev = drawn_car((9.0, 13.0), (2.0, 4.0), relative=-10.0)
+    bev[0, BEV_CHANNELS.index("road")] = 1.0
+    bev[0, BEV_CHANNELS.index("obstacles")] = drawn_car((18.0, 26.0), (1.0, 3.0), 0.0)[
+        0, BEV_CHANNELS.index("vehicles")
+    ]
+    displacement, heading = straight_path(5.0, 0.0)
+    moved = displacement + torch.tensor([0.0, 0.6])
+    context = History(
+        bev[:, None], torch.tensor([[[10.0, 0, 0, 0, 0, 0, 0]]]), torch.zeros(1, 0, 3)
+    )
+
+    def found(clearance: float) -> dict[str, float]:
+        planner = planner_settings(
+            {}, map_check=True, vehicle_check=True, check_clearance=clearance
+        )
+        out: dict[str, float] = {}
+        for check in path_checks(planner, SPEC, STEP):
+            for path, name in ((moved, "collision_vehicle"), (displacement, "collision_static")):
+                events = check(context, Prediction(None, path, None, heading))
+                if name in events:
+                    out[name] = float(events[name].max())
+        return out
+
+    assert found(0.0) == {"collision_vehicle": 0.0, "collision_static": 0.5}
+    assert found(0.5) == {"collision_vehicle": 1.0, "collision_static": 1.0}
+    with pytest.raises(ValueError, match=r"planner\.check_clearance"):
+        path_checks(planner_settings({}, map_check=True, check_clearance=-1.0), SPEC, STEP)

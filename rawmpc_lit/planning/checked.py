@@ -87,12 +87,16 @@ def path_checks(
     planner: Mapping[str, Any], sensor: RasterSpec, step_seconds: float
 ) -> list[PathCheck]:
     """The checks a complete planner config (``planning.settings``) asks for (``map_check``,
-    ``vehicle_check``; off by default: the paper plans with the model alone)."""
+    ``vehicle_check``; off by default: the paper plans with the model alone), each keeping
+    ``check_clearance`` [m] from what it checks against."""
     checks: list[PathCheck] = []
+    clearance = planner["check_clearance"]
     if planner["map_check"]:
-        checks.append(StaticMapCheck(sensor))
+        checks.append(StaticMapCheck(sensor, clearance))
     if planner["vehicle_check"]:
-        checks.append(VehicleCheck(sensor, step_seconds, planner["vehicle_check_braking"]))
+        checks.append(
+            VehicleCheck(sensor, step_seconds, planner["vehicle_check_braking"], clearance)
+        )
     return checks
 
 

@@ -7,11 +7,17 @@ world model predicts (displacement and heading change), onto the current BEV's `
 to what the map shows: ``E_kj <- max(E_kj, M_kj)``, with ``M`` the obstacle cover under the
 footprint and one minus the road cover under its centre. Poses between two predicted steps are
 interpolated so that a fast step cannot pass over a barrier. A pose outside the view adds nothing.
+With ``clearance`` [m] (``planner.check_clearance``; 0 by default) the footprint is widened by it
+on every side: the raster marks a cell where its centre lies in an obstacle, so an edge it shows
+may lie up to a cell nearer than drawn, and a path that passes a barrier by less than that is
+a graze the check would not see.
 Only the events change, so the cost is still Eq. 6; vehicles, which move, are left to the model
 and to ``vehicle_check``.
 """
 
 from __future__ import annotations
+
+import math
 
 import torch
 import torch.nn.functional as F
@@ -23,10 +29,9 @@ from rawmpc_lit.planning.predictors import History
 
 EGO_LENGTH, EGO_WIDTH = Vehicle.LENGTH, Vehicle.WIDTH
 """The ego's footprint [m] (5 x 2)."""
-FOOTPRINT_ALONG = (-0.5, -0.25, 0.0, 0.25, 0.5)
-FOOTPRINT_ACROSS = (-0.5, 0.0, 0.5)
-"""Sample points of the footprint, as shares of its length and width: 1.25 m x 1 m apart, so no
-2 m barrier fits between them."""
+POINT_SPACING = 1.25
+"""The most [m] between two sample points of the footprint, along or across: no 2 m barrier fits
+between them (the ego's 5 x 2 m: 5 x 3 points, 1.25 m x 1 m apart)."""
 SUBSTEPS = 4
 """Poses sampled per predicted step (the step's own and ``SUBSTEPS - 1`` before it)."""
 
@@ -54,9 +59,18 @@ def footprint_points(
     width: float = EGO_WIDTH,
 ) -> torch.Tensor:
     """Ego-frame (forward, right) sample points ``(..., P, 2)`` of the footprint at poses
-    ``positions`` ``(..., 2)`` and ``headings`` ``(...)`` (a positive heading turns right)."""
-    along = torch.tensor(FOOTPRINT_ALONG, dtype=positions.dtype, device=positions.device) * length
-    across = torch.tensor(FOOTPRINT_ACROSS, dtype=positions.dtype, device=positions.device) * width
+    ``positions`` ``(..., 2)`` and ``headings`` ``(...)`` (a positive heading turns right): a
+    grid over its ``length`` x ``width``, edges included, at most ``POINT_SPACING`` apart."""
+    along, across = (
+        torch.linspace(
+            -size / 2,
+            size / 2,
+            math.ceil(size / POINT_SPACING) + 1,
+            dtype=positions.dtype,
+            device=positions.device,
+        )
+        for size in (length, width)
+    )
     a, b = torch.meshgrid(along, across, indexing="ij")
     a, b = a.flatten(), b.flatten()
     c, s = torch.cos(headings)[..., None], torch.sin(headings)[..., None]
@@ -85,16 +99,25 @@ def sample_layer(
 
 
 def map_events(
-    bev: torch.Tensor, displacement: torch.Tensor, heading: torch.Tensor, spec: RasterSpec
+    bev: torch.Tensor,
+    displacement: torch.Tensor,
+    heading: torch.Tensor,
+    spec: RasterSpec,
+    clearance: float = 0.0,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """What the current frame ``bev`` ``(B, C, rows, cols)`` says of the predicted poses
-    ``(B, N, H, 2)``, ``(B, N, H)``: the obstacle cover under the footprint and the off-road
-    share under its centre, each the maximum over the step's sub-steps, ``(B, N, H)`` in [0, 1]."""
+    ``(B, N, H, 2)``, ``(B, N, H)``: the obstacle cover under the footprint widened by
+    ``clearance`` [m] on every side and the off-road share under its centre, each the maximum
+    over the step's sub-steps, ``(B, N, H)`` in [0, 1]."""
+    if clearance < 0:
+        raise ValueError(f"clearance is a distance [m], >= 0: got {clearance}")
     bev = bev.to(displacement.dtype)
     obstacles = bev[:, BEV_CHANNELS.index("obstacles")]
     road = bev[:, BEV_CHANNELS.index("road")]
     positions, headings = interpolate_poses(displacement, heading)
-    points = footprint_points(positions, headings)  # (B, N, H, S, P, 2)
+    points = footprint_points(
+        positions, headings, EGO_LENGTH + 2 * clearance, EGO_WIDTH + 2 * clearance
+    )  # (B, N, H, S, P, 2)
     cover, inside = sample_layer(obstacles, points, spec)
     static = torch.where(inside, cover, 0.0).clamp(0.0, 1.0).amax(dim=(-1, -2))
     surface, centre_inside = sample_layer(road, positions, spec)  # (B, N, H, S)
@@ -104,13 +127,20 @@ def map_events(
 
 class StaticMapCheck:
     """What the current frame's static layers say of the predicted path: its
-    ``collision_static`` and ``off_road`` (module docstring; a ``PathCheck`` of ``checked``)."""
+    ``collision_static`` and ``off_road`` (module docstring; a ``PathCheck`` of ``checked``),
+    keeping ``clearance`` [m] from the obstacles."""
 
-    def __init__(self, spec: RasterSpec) -> None:
-        self.spec = spec
+    def __init__(self, spec: RasterSpec, clearance: float = 0.0) -> None:
+        if clearance < 0:
+            raise ValueError(f"planner.check_clearance is a distance [m], >= 0: got {clearance}")
+        self.spec, self.clearance = spec, clearance
 
     def __call__(self, context: History, prediction: Prediction) -> dict[str, torch.Tensor]:
         static, off_road = map_events(
-            context.bev[:, -1], prediction.displacement, prediction.heading_change, self.spec
+            context.bev[:, -1],
+            prediction.displacement,
+            prediction.heading_change,
+            self.spec,
+            self.clearance,
         )
         return {"collision_static": static, "off_road": off_road}

@@ -12,7 +12,11 @@ half of one. This is what happens if everyone in view holds speed and heading; t
 vehicles out of view are left to the world model. With ``braking`` [m/s²]
 (``planner.vehicle_check_braking``; 0 by default) each vehicle cell ahead of the ego is also moved
 on braking at that rate along its velocity until it stops, and a step meets a vehicle if either
-future does: the lead vehicle that brakes, which the constant-velocity future misses.
+future does: the lead vehicle that brakes, which the constant-velocity future misses. With
+``clearance`` [m] (``planner.check_clearance``; 0 by default) the footprint is widened by it more
+on every side: the raster marks a cell where its centre lies in a vehicle, so a vehicle may reach
+up to a cell beyond the centres it shows, and a path that passes it closer than that is a graze
+the check would not see.
 """
 
 from __future__ import annotations
@@ -68,13 +72,17 @@ def vehicle_events(
     length: float = EGO_LENGTH,
     width: float = EGO_WIDTH,
     braking: float = 0.0,
+    clearance: float = 0.0,
 ) -> torch.Tensor:
     """Whether the predicted poses ``(B, N, H, 2)``, ``(B, N, H)`` meet a vehicle of the current
     frame ``bev`` moved on at constant velocity, or ahead of the ego braking at ``braking``
-    [m/s²] if positive (module docstring): ``(B, N, H)`` in {0, 1}. ``ego_speed`` ``(B,)``
-    [m/s]; ``step_seconds``: the time between two predicted steps."""
+    [m/s²] if positive, or come within ``clearance`` [m] of one (module docstring): ``(B, N, H)``
+    in {0, 1}. ``ego_speed`` ``(B,)`` [m/s]; ``step_seconds``: the time between two predicted
+    steps."""
     if braking < 0:
         raise ValueError(f"braking is a deceleration [m/s²], >= 0: got {braking}")
+    if clearance < 0:
+        raise ValueError(f"clearance is a distance [m], >= 0: got {clearance}")
     bev, ego_speed = bev.to(displacement.dtype), ego_speed.to(displacement.dtype)
     position, velocity, held = vehicle_cells(bev, ego_speed, spec)
     horizon = displacement.shape[-2]
@@ -90,7 +98,7 @@ def vehicle_events(
     c, s = torch.cos(headings)[..., None], torch.sin(headings)[..., None]
     along = offset[..., 0] * c + offset[..., 1] * s
     across = offset[..., 1] * c - offset[..., 0] * s
-    margin = spec.resolution / 2
+    margin = spec.resolution / 2 + clearance
     under = (along.abs() <= length / 2 + margin) & (across.abs() <= width / 2 + margin)
     under = under & held[:, None, None, None]
     return under.any(dim=-1).any(dim=-1).to(displacement.dtype)
@@ -99,21 +107,30 @@ def vehicle_events(
 class VehicleCheck:
     """The traffic check as a ``PathCheck`` (``checked``): the predicted path's
     ``collision_vehicle`` against the current frame's vehicles at constant velocity, and those
-    ahead also braking at ``braking`` [m/s²] if positive."""
+    ahead also braking at ``braking`` [m/s²] if positive, keeping ``clearance`` [m] from them."""
 
-    def __init__(self, spec: RasterSpec, step_seconds: float, braking: float = 0.0) -> None:
+    def __init__(
+        self,
+        spec: RasterSpec,
+        step_seconds: float,
+        braking: float = 0.0,
+        clearance: float = 0.0,
+    ) -> None:
         if step_seconds <= 0:
             raise ValueError(f"step_seconds must be positive, got {step_seconds}")
         if braking < 0:
             raise ValueError(
                 f"planner.vehicle_check_braking is a deceleration [m/s²], >= 0: got {braking}"
             )
+        if clearance < 0:
+            raise ValueError(f"planner.check_clearance is a distance [m], >= 0: got {clearance}")
         if not spec.velocity_channels:
             raise ValueError(
                 "planner.vehicle_check needs the sensor's velocity channels "
                 "(env.config.observation.velocity_channels=true)"
             )
-        self.spec, self.step_seconds, self.braking = spec, step_seconds, braking
+        self.spec, self.step_seconds = spec, step_seconds
+        self.braking, self.clearance = braking, clearance
 
     def __call__(self, context: History, prediction: Prediction) -> dict[str, torch.Tensor]:
         hit = vehicle_events(
@@ -124,5 +141,6 @@ class VehicleCheck:
             self.spec,
             self.step_seconds,
             braking=self.braking,
+            clearance=self.clearance,
         )
         return {"collision_vehicle": hit}

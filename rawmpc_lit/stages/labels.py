@@ -73,6 +73,7 @@ def trainer_device(cfg: DictConfig) -> torch.device:
     "planner.map_check",
     "planner.vehicle_check",
     "planner.vehicle_check_braking",
+    "planner.check_clearance",
     "planner.kinematic_ego",
     "proposer.supervision",
     "proposer.states",
@@ -82,8 +83,9 @@ def trainer_device(cfg: DictConfig) -> torch.device:
 def labels_stage(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """The proposer's pseudo-labels (Sec. 3.3): ``proposer.states`` buffer states, each with
     ``proposer.num_samples`` candidates ranked by the cost the agent plans with
-    (``planner.map_check``, ``planner.vehicle_check``, ``planner.kinematic_ego``,
-    ``planner.terminal_events`` and ``planner.calibrated_events`` included);
+    (``planner.map_check``, ``planner.vehicle_check``, ``planner.check_clearance``,
+    ``planner.kinematic_ego``, ``planner.terminal_events`` and ``planner.calibrated_events``
+    included);
     ``expert``: warm-up windows and the driver's executed actions."""
     p, partial = cfg.proposer, run_dir / "labels.partial.pt"
     labels = label_states(
