@@ -11,6 +11,7 @@ from helpers import crash_env, preset
 from rawmpc_lit.agents.rawmpc import PlanningAgent, joined_proposals, random_proposals
 from rawmpc_lit.eval import selection
 from rawmpc_lit.eval.selection import (
+    SOURCES,
     Probe,
     joined,
     over_runs,
@@ -136,33 +137,55 @@ def test_scoring_terminal_events_take_the_override_else_the_planners() -> None:
     assert selection.scoring_terminal_events(["off_road"], planner) == ("off_road",)
 
 
-def test_probe_run_covers_every_probed_state_of_both_sources(highway) -> None:
+def test_probe_run_covers_every_probed_state_of_both_sources(highway, monkeypatch) -> None:
+    """``probe_state`` stubbed with known probes: every second state of each route is probed
+    once per source, with the agent's own candidates and the random source's, and each source's
+    metrics are those of its probes (hand-computed below); "both" joins a state's two."""
     planner = agent()
+    random_source = random_proposals(3, 4, seed=1)
+    probed: list[tuple[int, str]] = []
+    own = Probe(
+        cost([[1.0, 0.0, 2.0]], [[0, 1, 0]]),  # the world model picks candidate 1, which collides
+        cost([[0.0, 1.0, 2.0]], [[0, 1, 0]]),
+        np.array([False, True, False]),
+        np.array([[1.0, 0.0], [2.0, 0.0], [3.0, 0.0]]),
+        np.array([[1.0, 0.0], [2.0, 0.0], [3.0, 0.0]]),
+    )
+    other = Probe(
+        cost([[5.0, 6.0, 7.0]], [[1, 1, 1]]),  # every random candidate collides
+        cost([[5.0, 6.0, 7.0]], [[1, 1, 1]]),
+        np.array([True, True, True]),
+        np.array([[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]),
+        np.array([[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]),
+    )
+
+    def stub(agent_, env, candidates, weights, terminal_events=()):
+        assert agent_ is planner and weights is WEIGHTS and candidates.shape == (1, 3, 4, 3)
+        mine = torch.equal(candidates, agent_.last_plan.candidates)
+        probed.append((env.unwrapped.steps, "proposals" if mine else "random"))
+        return own if mine else other
+
+    monkeypatch.setattr(selection, "probe_state", stub)
     out = probe_run(
-        planner,
-        random_proposals(3, 4, seed=1),
-        [highway],
-        [0, 1],
-        WEIGHTS,
-        every=2,
-        max_steps=4,
-        progress=False,
+        planner, random_source, [highway], [0, 1], WEIGHTS, every=2, max_steps=4, progress=False
     )
-    for source in ("proposals", "random", "both"):
-        assert out[source]["states"] == 4  # steps 0 and 2 of two routes
-        assert 0 <= out[source]["mixed_states"] <= 4
-        for share in ("collision_rate", "first_collides", "argmin_collides"):
-            assert 0.0 <= out[source][share] <= 1.0
-        for axis in ("forward", "lateral"):
-            assert np.isnan(out[source][f"{axis}_corr"]) or -1 <= out[source][f"{axis}_corr"] <= 1
-            assert out[source][f"{axis}_spread"] >= 0 and out[source][f"{axis}_spread_sim"] >= 0
-    # Both sources together: the candidates of each, one after the other.
-    rates = (out["proposals"]["collision_rate"], out["random"]["collision_rate"])
-    assert out["both"]["collision_rate"] == pytest.approx(sum(rates) / 2)
-    assert out["both"]["first_collides"] == out["proposals"]["first_collides"]
-    assert out["both"]["mixed_states"] >= max(
-        out[s]["mixed_states"] for s in ("proposals", "random")
-    )
+    # Policy steps 0 and 2 of two routes (the env counts its simulation frames), each source once.
+    config = highway.unwrapped.config
+    frames = config["simulation_frequency"] // config["policy_frequency"]
+    assert probed == [(k * frames, s) for _ in range(2) for k in (0, 2) for s in SOURCES[:2]]
+    expected = {
+        "proposals": {"collision_rate": 1 / 3, "first_collides": 0.0, "argmin_collides": 1.0},
+        "random": {"collision_rate": 1.0, "first_collides": 1.0, "argmin_collides": 1.0},
+        "both": {"collision_rate": 4 / 6, "first_collides": 0.0, "argmin_collides": 1.0},
+    }
+    for source, metrics in expected.items():
+        assert out[source]["states"] == 4.0
+        for name, value in metrics.items():
+            assert out[source][name] == pytest.approx(value), (source, name)
+    assert out["proposals"]["mixed_states"] == 4.0 and out["random"]["mixed_states"] == 0.0
+    assert out["both"]["mixed_states"] == 4.0
+    assert out["proposals"]["oracle_argmin_collides"] == 0.0  # the simulator's pick is free
+    assert out["random"]["any_collision_free"] == 0.0 and np.isnan(out["random"]["missed_escape"])
     pooled = over_runs([out, out])
     assert pooled["random"]["states"] == [4.0, 4.0, 4.0]  # equal values: a zero-width interval
     runs = [{**out, "random": {**out["random"], "collision_rate": c}} for c in (0.0, 0.1)]
