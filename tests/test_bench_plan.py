@@ -57,6 +57,7 @@ def test_bench_plan_quick_json(capsys) -> None:
         "map_check_ratio",
         "vehicle_check_ratio",
         "braking_check_ratio",
+        "clearance_map_check_ratio",
         "oracle_decision_ms",
         "speedup",
         "model_gflops",

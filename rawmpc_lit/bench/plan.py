@@ -1,10 +1,11 @@
 """Planning benchmark: one predictive-control decision with the world model and with the oracle.
 
 ``decision_ms``: median wall time of a decision (N candidates, horizon H) with the ``laptop``
-world model on the CPU; ``map_check_ratio``, ``vehicle_check_ratio`` and
-``braking_check_ratio``: the same decision under ``planner.map_check``, ``planner.vehicle_check``
-or the latter with ``planner.vehicle_check_braking=3`` over the plain one (same model and state,
-timed alternately); ``oracle_decision_ms``: the same decision
+world model on the CPU; ``map_check_ratio``, ``vehicle_check_ratio``, ``braking_check_ratio``
+and ``clearance_map_check_ratio``: the same decision under ``planner.map_check``,
+``planner.vehicle_check``, the latter with ``planner.vehicle_check_braking=3``, or the former
+with ``planner.check_clearance=0.5`` (a wider footprint, more points) over the plain one (same
+model and state, timed alternately); ``oracle_decision_ms``: the same decision
 by simulator copies, same state;
 ``model_gflops``: analytic FLOPs of a decision over its time; ``matmul_gflops``: a large fp32
 matrix product on the same threads; ``efficiency`` = their ratio, at ``paper`` size.
@@ -35,6 +36,7 @@ UNITS = {
     "map_check_ratio": "x the plain decision (median ratio, same process)",
     "vehicle_check_ratio": "x the plain decision (median ratio, same process)",
     "braking_check_ratio": "x the plain decision (median ratio, same process)",
+    "clearance_map_check_ratio": "x the plain decision (median ratio, same process)",
     "oracle_decision_ms": "ms (median)",
     "speedup": "x (target >= 50)",
     "laptop_gflops": "GFLOP/s achieved (laptop)",
@@ -114,6 +116,7 @@ def run(quick: bool = False) -> dict[str, Any]:
             ("map_check_ratio", StaticMapCheck(sensor)),
             ("vehicle_check_ratio", VehicleCheck(sensor, step_seconds)),
             ("braking_check_ratio", VehicleCheck(sensor, step_seconds, braking=3.0)),
+            ("clearance_map_check_ratio", StaticMapCheck(sensor, clearance=0.5)),
         )
     }
     oracle_decision = time_decisions(oracle, env, plans, oracle_repeats)
