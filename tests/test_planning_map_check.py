@@ -178,11 +178,12 @@ def barrier_beside(nearest_centre: float) -> torch.Tensor:
 
 
 def test_the_clearance_widens_the_footprint_the_map_is_read_under() -> None:
-    """Straight on past the barrier: the footprint's right edge (1 m right of the centre) reads
-    the cover at 1 m, the one widened by a clearance ``c`` at ``1 + c`` m, interpolated between
-    the cell centres 1 m apart. Cells from 1.5 m: the barrier's edge lies between 0.5 and 1.5 m,
-    so the car may graze it: half covered at the edge, fully at 1.5 m. Cells from 2.5 m: at
-    least 0.5 m clear, which a clearance of 0.5 m keeps; one of 1 m reads half of it."""
+    """Straight on past a barrier beside the path: the footprint's right edge (1 m right of the
+    centre) reads the cover at 1 m, the one widened by a clearance ``c`` at ``1 + c`` m,
+    interpolated between the cell centres 1 m apart. Cells from 1.5 m: the barrier's edge lies
+    between 0.5 and 1.5 m, so the car may graze it: half covered at the edge, fully at 1.5 m.
+    Cells from 2.5 m: at least 0.5 m clear, which a clearance of 0.5 m keeps; one of 1 m reads
+    half of it."""
     path = straight_path(5.0, 0.0)
     for nearest, clearance, cover in (
         (1.5, 0.0, 0.5),
@@ -194,6 +195,11 @@ def test_the_clearance_widens_the_footprint_the_map_is_read_under() -> None:
         static, off_road = map_events(barrier_beside(nearest), *path, SPEC, clearance)
         torch.testing.assert_close(static.max(), torch.tensor(cover), msg=f"{nearest}, {clearance}")
         assert off_road.max() == 0.0  # the road is read under the centre only
+    # Along the path too: straight on 17 m towards the barrier ahead (cells 20.5 and 21.5 m),
+    # the front at 19.5 m reads nothing, widened by 0.5 m half of the cell at 20.5 m, by 1 m all.
+    for clearance, cover in ((0.0, 0.0), (0.5, 0.5), (1.0, 1.0)):
+        static, _ = map_events(drawn_map(), *straight_path(17.0, 0.0, steps=1), SPEC, clearance)
+        torch.testing.assert_close(static[0, 0, 0], torch.tensor(cover), msg=f"ahead, {clearance}")
     wide = footprint_points(torch.zeros(2), torch.tensor(0.0), 6.0, 3.0)
     assert wide.shape == (6 * 4, 2)  # 1.2 m along and 1 m across: no 2 m barrier fits between
     with pytest.raises(ValueError, match=">= 0"):

@@ -232,8 +232,10 @@ def test_the_clearance_meets_a_stopped_car_the_path_passes_too_close() -> None:
     ahead (its edge between 1.5 and 2.5 m right), and the ego 0.6 m right of its lane's centre,
     its own edge at 1.6 m: they may touch. Its nearest cells lie 1.9 m across, beyond the 1.5 m
     (half the width and half a cell) the check reaches without a clearance and within the
-    2.0 m it reaches with 0.5 m: from step 2 (centres 6.25-10 m, within 3.5 m of 9.5) to step 3
-    (11.25-15 m), not step 4 (from 16.25 m)."""
+    2.0 m it reaches with 0.5 m: at the second step (centres 6.25-10 m, within 3.5 m of 9.5) and
+    the third (11.25-15 m), not the fourth (from 16.25 m). Along the path too: a stopped car
+    ahead in the ego's lane (cells 18.5-21.5 m) lies beyond the 3 m the check reaches from a
+    step that ends at 15.25 m, and within the 3.5 m it reaches with 0.5 m."""
     bev = drawn_car((9.0, 13.0), (2.0, 4.0), relative=-10.0)
     displacement, heading = straight_path(5.0, 0.0)
     displacement = displacement + torch.tensor([0.0, 0.6])
@@ -241,6 +243,10 @@ def test_the_clearance_meets_a_stopped_car_the_path_passes_too_close() -> None:
     assert vehicle_events(bev, speed, displacement, heading, SPEC, STEP).max() == 0.0
     hit = vehicle_events(bev, speed, displacement, heading, SPEC, STEP, clearance=0.5)
     assert hit[0, 0].tolist() == [0.0, 1.0, 1.0, 0.0, 0.0, 0.0]
+    ahead = drawn_car((18.0, 22.0), (-1.0, 1.0), relative=-10.0)
+    short = straight_path(15.25, 0.0, steps=1)
+    assert vehicle_events(ahead, speed, *short, SPEC, STEP).tolist() == [[[0.0]]]
+    assert vehicle_events(ahead, speed, *short, SPEC, STEP, clearance=0.5).tolist() == [[[1.0]]]
     with pytest.raises(ValueError, match=">= 0"):
         vehicle_events(bev, speed, displacement, heading, SPEC, STEP, clearance=-0.5)
     with pytest.raises(ValueError, match=r"planner\.check_clearance"):

@@ -9,8 +9,8 @@ footprint and one minus the road cover under its centre. Poses between two predi
 interpolated so that a fast step cannot pass over a barrier. A pose outside the view adds nothing.
 With ``clearance`` [m] (``planner.check_clearance``; 0 by default) the footprint is widened by it
 on every side: the raster marks a cell where its centre lies in an obstacle, so an edge it shows
-may lie up to a cell nearer than drawn, and a path that passes a barrier by less than that is
-a graze the check would not see.
+may lie up to a cell nearer than the centres drawn, and the cover read at the edge of a
+footprint that grazes it can be near 0.
 Only the events change, so the cost is still Eq. 6; vehicles, which move, are left to the model
 and to ``vehicle_check``.
 """

@@ -15,8 +15,8 @@ on braking at that rate along its velocity until it stops, and a step meets a ve
 future does: the lead vehicle that brakes, which the constant-velocity future misses. With
 ``clearance`` [m] (``planner.check_clearance``; 0 by default) the footprint is widened by it more
 on every side: the raster marks a cell where its centre lies in a vehicle, so a vehicle may reach
-up to a cell beyond the centres it shows, and a path that passes it closer than that is a graze
-the check would not see.
+up to a cell beyond the centres it shows, half a cell beyond the square the check lays around
+each, and a path that grazes it there goes unseen.
 """
 
 from __future__ import annotations
