@@ -28,13 +28,18 @@ SPEC = RasterSpec(velocity_channels=True)  # 64 x 64 cells of 1 m, 40 m ahead, 2
 STATIC, OFF_ROAD = EVENT_TYPES.index("collision_static"), EVENT_TYPES.index("off_road")
 
 
+def cell_centres() -> tuple[torch.Tensor, torch.Tensor]:
+    """``(64, 64)`` each: the forward and right coordinates [m] of every cell's centre."""
+    forward = SPEC.ahead - (torch.arange(SPEC.rows) + 0.5) * SPEC.resolution
+    right = -SPEC.cols * SPEC.resolution / 2 + (torch.arange(SPEC.cols) + 0.5) * SPEC.resolution
+    return torch.meshgrid(forward, right, indexing="ij")
+
+
 def drawn_map() -> torch.Tensor:
     """``(1, C, 64, 64)``: road 8 m either side of the ego, a 2 m barrier 20-22 m ahead in its
     lane (|right| < 1 m)."""
     bev = torch.zeros(1, len(SPEC.channels), SPEC.rows, SPEC.cols)
-    forward = SPEC.ahead - (torch.arange(SPEC.rows) + 0.5) * SPEC.resolution
-    right = -SPEC.cols * SPEC.resolution / 2 + (torch.arange(SPEC.cols) + 0.5) * SPEC.resolution
-    f, r = torch.meshgrid(forward, right, indexing="ij")
+    f, r = cell_centres()
     bev[0, BEV_CHANNELS.index("road")] = (r.abs() < 8.0).float()
     bev[0, BEV_CHANNELS.index("obstacles")] = ((f > 20.0) & (f < 22.0) & (r.abs() < 1.0)).float()
     return bev
@@ -168,9 +173,7 @@ def barrier_beside(nearest_centre: float) -> torch.Tensor:
     """``(1, C, 64, 64)``: road all over, a 2-cell-wide barrier 18-26 m ahead, its cells'
     centres ``nearest_centre`` and one more metre right of the ego's centre."""
     bev = torch.zeros(1, len(SPEC.channels), SPEC.rows, SPEC.cols)
-    forward = SPEC.ahead - (torch.arange(SPEC.rows) + 0.5) * SPEC.resolution
-    right = -SPEC.cols * SPEC.resolution / 2 + (torch.arange(SPEC.cols) + 0.5) * SPEC.resolution
-    f, r = torch.meshgrid(forward, right, indexing="ij")
+    f, r = cell_centres()
     bev[0, BEV_CHANNELS.index("road")] = 1.0
     near = (r > nearest_centre - 0.5) & (r < nearest_centre + 1.5)
     bev[0, BEV_CHANNELS.index("obstacles")] = ((f > 18.0) & (f < 26.0) & near).float()

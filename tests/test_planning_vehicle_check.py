@@ -255,8 +255,8 @@ def test_the_clearance_meets_a_stopped_car_the_path_passes_too_close() -> None:
 
 def test_the_planners_clearance_reaches_both_checks() -> None:
     """``path_checks`` of a planner config with both checks: ``check_clearance`` 0.5 meets the
-    car of the test above and the barrier 1.5 m right fully (the map check's test), 0 does
-    neither; a negative one names the option."""
+    car of the test above and reads the barrier 1.5 m right fully (the map check's test); 0
+    misses the car and reads the barrier half covered; a negative one names the option."""
     bev = drawn_car((9.0, 13.0), (2.0, 4.0), relative=-10.0)
     bev[0, BEV_CHANNELS.index("road")] = 1.0
     bev[0, BEV_CHANNELS.index("obstacles")] = drawn_car((18.0, 26.0), (1.0, 3.0), 0.0)[
