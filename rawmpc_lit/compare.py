@@ -6,7 +6,8 @@ seeds [95% interval] and the share of that difference's spread the routes' sampl
 (``report.route_share``). A ``RUN`` is ``<ablation>/<row>`` as the sweep names its runs
 (``quality/rawmpc``). This is the report's comparison for rows the ablation's claims do not
 pair: rows of two sweep directories (the same row under two command lines, say) or two rows of
-one store.
+one store. ``--route-seeds FIRST STOP`` keeps only the tasks whose route seed lies in
+``[FIRST, STOP)``: a 60-route run's first 30 routes, or its routes 30-59 alone.
 """
 
 from __future__ import annotations
@@ -18,7 +19,14 @@ from pathlib import Path
 import pandas as pd
 
 from rawmpc_lit.eval.store import ResultStore
-from rawmpc_lit.eval.table import RATES, add_columns_option, interval_text
+from rawmpc_lit.eval.table import (
+    RATES,
+    add_columns_option,
+    add_route_seeds_option,
+    interval_text,
+    route_seeds,
+    within,
+)
 from rawmpc_lit.report import cell, difference, load_runs, route_share
 
 DEFAULT_COLUMNS = ("Collision", "CollisionPerKm", "OffRoad", "Stuck", "RC", "DS")
@@ -77,20 +85,27 @@ def main(argv: list[str] | None = None) -> int:
     for side in ("a", "b"):
         parser.add_argument(f"--{side}", nargs=2, required=True, metavar=("STORE", "RUN"))
     add_columns_option(parser, DEFAULT_COLUMNS)
+    add_route_seeds_option(parser)
     args = parser.parse_args(argv)
+    seeds = route_seeds(parser, args)
     sides = []
     for store_path, run in (args.a, args.b):
         if not Path(store_path).is_file():
             parser.error(f"no results store at {store_path}")
         try:
-            sides.append(seed_runs(ResultStore(store_path), run))
+            runs = seed_runs(ResultStore(store_path), run)
         except ValueError as error:
             parser.error(str(error))
+        kept = {seed: within(frame, seeds) for seed, frame in runs.items()}
+        sides.append({seed: frame for seed, frame in kept.items() if len(frame)})
     try:
         table = comparison(*sides, tuple(args.columns))
     except ValueError as error:
         parser.error(str(error))
-    print(f"a: {args.a[1]} ({args.a[0]})\nb: {args.b[1]} ({args.b[0]})\n")
+    print(f"a: {args.a[1]} ({args.a[0]})\nb: {args.b[1]} ({args.b[0]})")
+    if seeds is not None:
+        print(f"route seeds: {seeds.start} to {seeds.stop - 1}")
+    print()
     print(table.to_markdown(index=False))
     return 0
 

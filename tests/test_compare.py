@@ -32,6 +32,24 @@ def test_rows_of_two_stores_are_paired_over_their_common_seeds(tmp_path, capsys)
     assert "| 25.0 [" in collision and "| 0.0 [0.0, 0.0] " in collision  # 50, 0 % each
 
 
+def test_route_seeds_keep_only_the_routes_in_their_range(tmp_path, capsys) -> None:
+    store = tmp_path / "r.sqlite"
+    # Route seeds 10000-10003; a's last two routes score 20 above b's, its first two 0.
+    file_row(store, "quality/new", {0: [50, 50, 70, 90], 1: [60, 60, 40, 80], 2: [10]})
+    file_row(store, "quality/old", {0: [50, 50, 50, 70], 1: [60, 60, 20, 60], 2: [10]})
+    argv = ["--a", str(store), "quality/new", "--b", str(store), "quality/old", "--columns", "DS"]
+    # Seed 2 holds route 10000 only: it is paired in the first two routes, not the last two.
+    for first, stop, gain, seeds in (("10002", "10004", "20.0", 2), ("10000", "10002", "0.0", 3)):
+        assert compare.main([*argv, "--route-seeds", first, stop]) == 0
+        out = capsys.readouterr().out
+        assert f"route seeds: {first} to {int(stop) - 1}" in out
+        ds = next(line for line in out.splitlines() if line.startswith("| DS"))
+        assert f"| {gain} [{gain}, {gain}] " in ds and ds.rstrip().endswith(f"{seeds} |")
+    with pytest.raises(SystemExit):
+        compare.main([*argv, "--route-seeds", "10002", "10002"])
+    assert "holds no seed" in capsys.readouterr().err
+
+
 def test_the_command_names_what_it_cannot_compare(tmp_path, capsys) -> None:
     a = tmp_path / "a.sqlite"
     file_row(a, "quality/new", {0: [80], 1: [60]})

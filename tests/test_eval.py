@@ -189,6 +189,17 @@ def test_table_command_filters_scenarios_and_shows_the_collision_share(tmp_path,
     table.main([*args, "--scenarios", "highway"])
     rows = {line.split("|")[3].strip(): line for line in capsys.readouterr().out.splitlines()[2:]}
     assert "| 50.0 [" in rows["quality/rawmpc/seed0"] and "| 100.0 [" in rows["quality/x/seed0"]
+    # Route seeds 1 and 2 only: rawmpc hit on neither, x on one of the two.
+    table.main([*args, "--route-seeds", "1", "3"])
+    rows = {line.split("|")[3].strip(): line for line in capsys.readouterr().out.splitlines()[2:]}
+    assert "| 0.0 [" in rows["quality/rawmpc/seed0"] and "| 50.0 [" in rows["quality/x/seed0"]
+    for empty in (["1", "1"], ["3", "1"]):
+        with pytest.raises(SystemExit):
+            table.main([*args, "--route-seeds", *empty])
+        assert "holds no seed" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # seeds none of the runs has
+        table.main([*args, "--route-seeds", "4", "9"])
+    assert "no results match" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         table.main([*args, "--scenarios", "nowhere"])
     with pytest.raises(SystemExit):  # the store's directory, not the store

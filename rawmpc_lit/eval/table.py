@@ -1,12 +1,14 @@
 """Benchmark tables from the results store: mean and 95% interval per evaluated run.
 
 ``python -m rawmpc_lit.eval.table [--results PATH] [--agents a b ...] [--scenarios s ...]
-[--columns c ...]`` prints the Markdown table of DS / SR / Efficiency / Comfortness (and RC, PDMS
-in percent; or the ``--columns`` of ``COLUMNS`` and ``RATES``, e.g. ``Collision``) of every run in
-the store, over all its scenarios or the ``--scenarios`` given. An agent evaluated under two
-configs (say, before and after a change to its training) has a row for each; the ``config``
-column (the start of the config hash) tells them apart, and the ``run`` column names the run (a
-sweep's is ``<ablation>/<row>/seed<s>``).
+[--columns c ...] [--route-seeds FIRST STOP]`` prints the Markdown table of DS / SR / Efficiency
+/ Comfortness (and RC, PDMS in percent; or the ``--columns`` of ``COLUMNS`` and ``RATES``, e.g.
+``Collision``) of every run in the store, over all its scenarios or the ``--scenarios`` given
+(and only the route seeds in ``[FIRST, STOP)`` with ``--route-seeds``: a 60-route run's first
+30 are ``10000 10030``). An agent
+evaluated under two configs (say, before and after a change to its training) has a row for each;
+the ``config`` column (the start of the config hash) tells them apart, and the ``run`` column
+names the run (a sweep's is ``<ablation>/<row>/seed<s>``).
 """
 
 from __future__ import annotations
@@ -141,6 +143,35 @@ def add_columns_option(parser: argparse.ArgumentParser, default: tuple[str, ...]
     )
 
 
+def add_route_seeds_option(parser: argparse.ArgumentParser) -> None:
+    """``--route-seeds FIRST STOP``: only the tasks (routes, PDMS states, event episodes) whose
+    route seed lies in ``[FIRST, STOP)``; read it with ``route_seeds``."""
+    parser.add_argument(
+        "--route-seeds",
+        nargs=2,
+        type=int,
+        metavar=("FIRST", "STOP"),
+        help="only the tasks whose route seed lies in [FIRST, STOP) (default: all)",
+    )
+
+
+def route_seeds(parser: argparse.ArgumentParser, args: argparse.Namespace) -> range | None:
+    """The ``--route-seeds`` as a range (``None`` where not given); an empty one is an error."""
+    if args.route_seeds is None:
+        return None
+    seeds = range(*args.route_seeds)
+    if not seeds:
+        parser.error(f"--route-seeds {args.route_seeds[0]} {args.route_seeds[1]} holds no seed")
+    return seeds
+
+
+def within(frame: pd.DataFrame, seeds: range | None) -> pd.DataFrame:
+    """The rows of ``frame`` whose route seed lies in ``seeds`` (all of them for ``None``)."""
+    if seeds is None:
+        return frame
+    return frame[frame.route_seed.between(seeds.start, seeds.stop - 1)]
+
+
 DEFAULT_COLUMNS = ("DS", "SR", "Efficiency", "Comfortness", "RC", "PDMS")
 
 
@@ -164,12 +195,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--agents", nargs="*", help="only these agents (default: all)")
     parser.add_argument("--scenarios", nargs="*", help="only these scenarios (default: all)")
     add_columns_option(parser, DEFAULT_COLUMNS)
+    add_route_seeds_option(parser)
     args = parser.parse_args(argv)
+    seeds = route_seeds(parser, args)
     if not args.results.is_file():
         parser.error(f"no results store at {args.results}; run python -m rawmpc_lit.evaluate first")
     where = {"agent": args.agents, "scenario": args.scenarios}
     frame = ResultStore(args.results).frame(**{k: v for k, v in where.items() if v})
-    frame = frame[frame.run_id != "pdms_reference"]
+    frame = within(frame[frame.run_id != "pdms_reference"], seeds)
     if frame.empty:
         parser.error("no results match the filters")
     print(markdown(summarize(frame), tuple(args.columns)))
