@@ -2,7 +2,9 @@
 
 ``python -m rawmpc_lit.compare --a STORE RUN --b STORE RUN [--columns C ...]`` prints, for each
 column, each row's mean over its seeds [95% t-interval], ``a - b`` paired over their common
-seeds [95% interval] and the share of that difference's spread the routes' sampling explains
+seeds [95% interval], the same with the seeds' variance floored at what the routes' sampling
+gives a seed (``report.floored_difference``: rare events on a few seeds can agree to a
+zero-width interval) and the share of that difference's spread the routes' sampling explains
 (``report.route_share``). A ``RUN`` is ``<ablation>/<row>`` as the sweep names its runs
 (``quality/rawmpc``). This is the report's comparison for rows the ablation's claims do not
 pair: rows of two sweep directories (the same row under two command lines, say) or two rows of
@@ -27,7 +29,7 @@ from rawmpc_lit.eval.table import (
     route_seeds,
     within,
 )
-from rawmpc_lit.report import cell, difference, load_runs, route_share
+from rawmpc_lit.report import cell, difference, floored_difference, load_runs, route_share
 
 DEFAULT_COLUMNS = ("Collision", "CollisionPerKm", "OffRoad", "Stuck", "RC", "DS")
 
@@ -73,6 +75,7 @@ def comparison(
                     for side, c in zip(("a", "b"), cells, strict=True)
                 },
                 "a - b, paired": interval_text(*difference(a, b, column), digits),
+                "routes' floor": interval_text(*floored_difference(a, b, column), digits),
                 "routes' share": f"{min(share, 1.0):.0%}" if math.isfinite(share) else "–",
                 "seeds": len(common),
             }

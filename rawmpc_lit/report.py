@@ -114,14 +114,21 @@ def cell(runs: dict[int, pd.DataFrame], column: str) -> Cell:
     return Cell(float(per_seed[0]) if len(per_seed) else math.nan, math.nan, math.nan, 1)
 
 
+def seed_differences(
+    a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], column: str
+) -> np.ndarray:
+    """``a - b`` on each common seed (in seed order) where both are defined."""
+    seeds = sorted(set(a) & set(b))
+    diffs = np.array([seed_value(a[s], column) - seed_value(b[s], column) for s in seeds])
+    return diffs[np.isfinite(diffs)]
+
+
 def difference(
     a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], column: str
 ) -> tuple[float, float, float]:
     """Mean of ``a - b`` and its 95% interval: paired over common seeds (>= 2), else Welch over
     the items of the single seed."""
-    seeds = sorted(set(a) & set(b))
-    diffs = np.array([seed_value(a[s], column) - seed_value(b[s], column) for s in seeds])
-    diffs = diffs[np.isfinite(diffs)]
+    diffs = seed_differences(a, b, column)
     if len(diffs) >= 2:
         return mean_ci(diffs)
     if column in COLUMNS and len(a) == len(b) == 1:
@@ -137,15 +144,13 @@ def difference(
     return mean, math.nan, math.nan
 
 
-def route_share(a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], column: str) -> float:
-    """How much of the seeds' spread in ``a - b`` (a ``COLUMNS`` column) the routes' sampling
-    explains: the mean over common seeds of the variance of that seed's mean difference,
-    ``var(d) / n`` over its ``n`` routes paired by (scenario, route seed), over the variance of the
-    seeds' differences that ``difference`` takes its interval from. Near 1 (or above it: the
-    training's own share is then too small to measure) more routes per seed narrow the
-    interval; near 0 the trainings differ, and only more seeds do. Both variances are estimated
-    from the seeds at hand, so with a few seeds the share is rough. nan with fewer than two
-    common seeds, a non-route column, or no spread."""
+def route_sampling_variance(
+    a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], column: str
+) -> float:
+    """The variance a seed's mean ``a - b`` (a ``COLUMNS`` column) has from its routes'
+    sampling alone: the mean over common seeds of ``var(d) / n``, ``d`` the seed's ``n`` route
+    differences paired by (scenario, route seed). nan with fewer than two common seeds or a
+    non-route column."""
     seeds = sorted(set(a) & set(b))
     if column not in COLUMNS or len(seeds) < 2:
         return math.nan
@@ -159,8 +164,41 @@ def route_share(a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], column: 
         if len(paired) < 2:
             return math.nan
         sampling.append(paired.var(ddof=1) / len(paired))
-    spread = np.var([seed_value(a[s], column) - seed_value(b[s], column) for s in seeds], ddof=1)
-    return float(np.mean(sampling) / spread) if spread > 0 else math.nan
+    return float(np.mean(sampling))
+
+
+def route_share(a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], column: str) -> float:
+    """How much of the seeds' spread in ``a - b`` (a ``COLUMNS`` column) the routes' sampling
+    explains: ``route_sampling_variance`` over the variance of the seeds' differences that
+    ``difference`` takes its interval from. Near 1 (or above it: the training's own share is
+    then too small to measure) more routes per seed narrow the interval; near 0 the trainings
+    differ, and only more seeds do. Both variances are estimated from the seeds at hand, so with
+    a few seeds the share is rough. nan with fewer than two common seeds, a non-route column, or
+    no spread."""
+    sampling = route_sampling_variance(a, b, column)
+    if math.isnan(sampling):
+        return math.nan
+    spread = np.var(seed_differences(a, b, column), ddof=1)
+    return float(sampling / spread) if spread > 0 else math.nan
+
+
+def floored_difference(
+    a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], column: str
+) -> tuple[float, float, float]:
+    """``difference``'s paired mean and t-interval over the common seeds, with the seeds'
+    variance taken as at least ``route_sampling_variance``: a seed's difference varies by at
+    least what its routes' sampling gives it, so where the seeds happen to agree more closely
+    (rare 0/1 events: four seeds each one collision apart read a zero-width interval) the
+    interval does not narrow below what the routes allow. ``difference`` where the floor is not
+    defined (a non-route column, fewer than two seeds)."""
+    mean, low, high = difference(a, b, column)
+    sampling = route_sampling_variance(a, b, column)
+    diffs = seed_differences(a, b, column)
+    if math.isnan(sampling) or len(diffs) < 2:
+        return mean, low, high
+    variance = max(float(np.var(diffs, ddof=1)), sampling)
+    half = stats.t.ppf(0.975, len(diffs) - 1) * math.sqrt(variance / len(diffs))
+    return mean, mean - half, mean + half
 
 
 def verdict(intervals: list[tuple[float, float, float]], lower_is_better: bool = False) -> str:

@@ -32,6 +32,19 @@ def test_rows_of_two_stores_are_paired_over_their_common_seeds(tmp_path, capsys)
     assert "| 25.0 [" in collision and "| 0.0 [0.0, 0.0] " in collision  # 50, 0 % each
 
 
+def test_the_routes_floor_widens_an_interval_the_seeds_agree_on_by_chance(tmp_path, capsys) -> None:
+    store = tmp_path / "r.sqlite"
+    # Four seeds, each 1 collision in 4 routes against 2 (scores under 50 collide): -25 points
+    # on every seed. The routes' sampling gives a seed's difference a standard error of 25
+    # points (paired differences [0, -1, 0, 0]), so over four seeds 12.5, times t(3) 3.18.
+    file_row(store, "quality/new", {seed: [0, 90, 90, 90] for seed in range(4)})
+    file_row(store, "quality/old", {seed: [0, 0, 90, 90] for seed in range(4)})
+    argv = ["--a", str(store), "quality/new", "--b", str(store), "quality/old"]
+    assert compare.main([*argv, "--columns", "Collision"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("| Collision"))
+    assert "| -25.0 [-25.0, -25.0] | -25.0 [-64.8, 14.8] |" in line
+
+
 def test_route_seeds_keep_only_the_routes_in_their_range(tmp_path, capsys) -> None:
     store = tmp_path / "r.sqlite"
     # Route seeds 10000-10003; a's last two routes score 20 above b's, its first two 0.

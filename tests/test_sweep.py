@@ -174,6 +174,25 @@ def test_route_share_is_the_routes_sampling_variance_over_the_seeds_spread() -> 
     assert np.isnan(report.route_share({0: runs["a"][0]}, {0: runs["b"][0]}, "Collision"))
 
 
+def test_the_floored_interval_is_never_narrower_than_the_routes_sampling() -> None:
+    # Four seeds, each a collision on 1 of 4 routes against 2 of 4: every seed's difference is
+    # -25 points, so the seeds' t-interval has no width. The paired route differences [0, -1, 0,
+    # 0] vary by 1/4 (2500 points^2), over 4 routes 625: the floor's standard error is
+    # sqrt(625 / 4) = 12.5 points.
+    runs = fake_metric_runs({"a": [[1, 0, 0, 0]] * 4, "b": [[1, 1, 0, 0]] * 4}, "collision")
+    assert report.difference(runs["a"], runs["b"], "Collision") == (-25.0, -25.0, -25.0)
+    mean, low, high = report.floored_difference(runs["a"], runs["b"], "Collision")
+    half = stats.t.ppf(0.975, 3) * 12.5
+    assert mean == -25.0 and (low, high) == (pytest.approx(-25 - half), pytest.approx(-25 + half))
+    # Seeds that spread more than their routes keep the seeds' interval.
+    spread = fake_metric_runs(
+        {"a": [[1, 1, 1, 1], [0, 0, 0, 0], [1, 1, 1, 1]], "b": [[0, 0, 0, 0]] * 3}, "collision"
+    )
+    plain = report.difference(spread["a"], spread["b"], "Collision")
+    assert report.floored_difference(spread["a"], spread["b"], "Collision") == pytest.approx(plain)
+    assert plain[1] < plain[0] < plain[2]  # the routes within each seed agree: no floor
+
+
 @pytest.mark.parametrize("seed_effect", [0.0, 0.3], ids=["routes_only", "seeds_differ"])
 def test_route_share_tells_route_noise_from_training_noise(seed_effect: float) -> None:
     # 200 seeds x 100 routes of 0/1 outcomes, collision probability p_s on seed s against 0.25:
