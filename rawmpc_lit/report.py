@@ -266,7 +266,7 @@ def claim_verdicts(ablation: DictConfig, runs: dict[str, dict[int, pd.DataFrame]
         if better not in runs or any(o not in runs for o in claim["than"]):
             out.append({**claim, "verdict": "not run", "differences": [], "route_shares": []})
             continue
-        diffs = [difference(runs[better], runs[other], metric) for other in claim["than"]]
+        diffs = [floored_difference(runs[better], runs[other], metric) for other in claim["than"]]
         shares = [route_share(runs[better], runs[other], metric) for other in claim["than"]]
         lower = metric in LOWER
         verdicts = {"verdict": verdict(diffs, lower), "differences": diffs, "route_shares": shares}
@@ -390,9 +390,11 @@ def markdown(table: pd.DataFrame, claims: list[dict], ablation: DictConfig) -> s
         "",
         "## Claims",
         "",
-        'Each difference is paired by seed, with its 95% interval; "routes" is the share of the'
-        " seeds' spread in it that sampling the routes explains: near 100% more routes per seed"
-        " narrow the interval, well below it only more seeds do.",
+        "Each difference is paired by seed, with its 95% interval (for a share of routes, the"
+        " seeds' variance taken as at least what sampling the routes gives a seed: seeds that"
+        ' agree by chance do not narrow it); "routes" is the share of the seeds\' spread in it'
+        " that sampling the routes explains: near 100% more routes per seed narrow the interval,"
+        " well below it only more seeds do.",
         "",
     ]
     for claim in claims:

@@ -240,7 +240,7 @@ def test_collision_rate_is_better_lower_in_bold_and_in_verdicts() -> None:
     runs = fake_metric_runs(
         {
             "rawmpc": [[0, 0, 1], [0, 0, 0], [0, 1, 0]],  # 1 of 3 routes, then 0, then 1 of 3
-            "random_candidates": [[1, 1, 1], [1, 0, 1], [1, 1, 1]],
+            "random_candidates": [[1, 1, 1], [1, 1, 1], [1, 1, 1]],
             "proposer_alone": [[0, 1, 1], [0, 0, 0], [1, 1, 0]],
         },
         "collision",
@@ -271,7 +271,22 @@ def test_collision_rate_is_better_lower_in_bold_and_in_verdicts() -> None:
         for c in report.claim_verdicts(cfg.ablation, runs)
         if c["metric"] == "Collision"
     }
-    assert verdicts["random_candidates"] == "reproduced"  # 66.7 points fewer on every seed
+    # 66.7, 100 and 66.7 points fewer: the routes' sampling (741 points^2 a seed on average)
+    # floors the seeds' variance (370), and the interval [-145, -10] lies below 0.
+    assert verdicts["random_candidates"] == "reproduced"
+    (mean, low, high), *_ = next(
+        c["differences"]
+        for c in report.claim_verdicts(cfg.ablation, runs)
+        if c["metric"] == "Collision" and c["than"] == ["random_candidates"]
+    )
+    # Seeds 0 and 2: route differences [-1, -1, 0] (variance 1/3, in points 1e4 / 3) over 3
+    # routes, 1e4 / 9 each; seed 1: [-1, -1, -1], none. The floor is their mean, 741.
+    sampling = (1e4 / 9 + 0.0 + 1e4 / 9) / 3
+    half = stats.t.ppf(0.975, 2) * np.sqrt(sampling / 3)
+    assert mean == pytest.approx(-700 / 9) and (low, high) == (
+        pytest.approx(mean - half),
+        pytest.approx(mean + half),
+    )
 
 
 def test_collisions_per_km_are_a_rate_per_seed_with_lower_better_verdicts() -> None:
