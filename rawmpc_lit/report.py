@@ -390,7 +390,7 @@ def markdown(table: pd.DataFrame, claims: list[dict], ablation: DictConfig) -> s
         "",
         "## Claims",
         "",
-        "Each difference is paired by seed, with its 95% interval (for a share of routes, the"
+        "Each difference is paired by seed, with its 95% interval (for a mean over routes, the"
         " seeds' variance taken as at least what sampling the routes gives a seed: seeds that"
         ' agree by chance do not narrow it); "routes" is the share of the seeds\' spread in it'
         " that sampling the routes explains: near 100% more routes per seed narrow the interval,"
