@@ -5,10 +5,9 @@
 / Comfortness (and RC, PDMS in percent; or the ``--columns`` of ``COLUMNS`` and ``RATES``, e.g.
 ``Collision``) of every run in the store, over all its scenarios or the ``--scenarios`` given
 (and only the route seeds in ``[FIRST, STOP)`` with ``--route-seeds``: a 60-route run's first
-30 are ``10000 10030``). An agent
-evaluated under two configs (say, before and after a change to its training) has a row for each;
-the ``config`` column (the start of the config hash) tells them apart, and the ``run`` column
-names the run (a sweep's is ``<ablation>/<row>/seed<s>``).
+30 are ``10000 10030``). An agent evaluated under two configs (say, before and after a change to
+its training) has a row for each; the ``config`` column (the start of the config hash) tells
+them apart, and the ``run`` column names the run (a sweep's is ``<ablation>/<row>/seed<s>``).
 """
 
 from __future__ import annotations
