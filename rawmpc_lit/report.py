@@ -191,11 +191,11 @@ def floored_difference(
     (rare 0/1 events: four seeds each one collision apart read a zero-width interval) the
     interval does not narrow below what the routes allow. ``difference`` where the floor is not
     defined (a non-route column, fewer than two seeds)."""
-    mean, low, high = difference(a, b, column)
-    sampling = route_sampling_variance(a, b, column)
     diffs = seed_differences(a, b, column)
+    sampling = route_sampling_variance(a, b, column)
     if math.isnan(sampling) or len(diffs) < 2:
-        return mean, low, high
+        return difference(a, b, column)
+    mean = float(diffs.mean())
     variance = max(float(np.var(diffs, ddof=1)), sampling)
     half = stats.t.ppf(0.975, len(diffs) - 1) * math.sqrt(variance / len(diffs))
     return mean, mean - half, mean + half
