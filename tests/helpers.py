@@ -13,6 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 from highway_env.vehicle.behavior import IDMVehicle
@@ -195,3 +196,21 @@ def buffer(episodes: int = 3, length: int = 12) -> ReplayBuffer:
             warmup=e == 0,
         )
     return out
+
+
+def fake_metric_runs(
+    values: dict[str, list[list[float]]], metric: str
+) -> dict[str, dict[int, pd.DataFrame]]:
+    """Row -> seed -> a run whose routes have the given values of ``metric``."""
+    runs: dict[str, dict[int, pd.DataFrame]] = {}
+    for row, seeds in values.items():
+        for seed, scores in enumerate(seeds):
+            runs.setdefault(row, {})[seed] = pd.DataFrame(
+                {
+                    "scenario": "highway",
+                    "route_seed": range(len(scores)),
+                    "metric": metric,
+                    "value": scores,
+                }
+            )
+    return runs

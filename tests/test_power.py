@@ -3,25 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 import pytest
+from helpers import fake_metric_runs
 
 from rawmpc_lit import power, report
-
-
-def runs_of(outcomes: np.ndarray) -> dict[int, pd.DataFrame]:
-    """Seed -> a run whose routes have the given 0/1 collisions (``outcomes``: seeds x routes)."""
-    return {
-        seed: pd.DataFrame(
-            {
-                "scenario": "highway",
-                "route_seed": range(len(row)),
-                "metric": "collision",
-                "value": row.astype(float),
-            }
-        )
-        for seed, row in enumerate(outcomes)
-    }
 
 
 def test_the_simulated_bound_is_the_reports_floored_interval() -> None:
@@ -29,7 +14,8 @@ def test_the_simulated_bound_is_the_reports_floored_interval() -> None:
     a, b = rng.random((5, 4, 30)) < 0.2, rng.random((5, 4, 30)) < 0.4
     highs = power.floored_upper_bounds(a, b)
     for draw in range(5):
-        _, _, high = report.floored_difference(runs_of(a[draw]), runs_of(b[draw]), "Collision")
+        runs = fake_metric_runs({"a": a[draw].tolist(), "b": b[draw].tolist()}, "collision")
+        _, _, high = report.floored_difference(runs["a"], runs["b"], "Collision")
         assert highs[draw] * 100 == pytest.approx(high)  # the report's interval is in points
 
 

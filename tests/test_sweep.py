@@ -14,7 +14,7 @@ import optuna
 import pandas as pd
 import pytest
 import yaml
-from helpers import PROC, children, kill_when, survivors_of_sigterm
+from helpers import PROC, children, fake_metric_runs, kill_when, survivors_of_sigterm
 from hydra import compose, initialize_config_dir
 from scipy import stats
 
@@ -112,24 +112,6 @@ def test_verdicts_follow_the_intervals() -> None:
 def fake_runs(values: dict[str, list[list[float]]]) -> dict[str, dict[int, pd.DataFrame]]:
     """Row -> seed -> a run whose routes have the given driving scores."""
     return fake_metric_runs(values, "driving_score")
-
-
-def fake_metric_runs(
-    values: dict[str, list[list[float]]], metric: str
-) -> dict[str, dict[int, pd.DataFrame]]:
-    """Row -> seed -> a run whose routes have the given values of ``metric``."""
-    runs: dict[str, dict[int, pd.DataFrame]] = {}
-    for row, seeds in values.items():
-        for seed, scores in enumerate(seeds):
-            runs.setdefault(row, {})[seed] = pd.DataFrame(
-                {
-                    "scenario": "highway",
-                    "route_seed": range(len(scores)),
-                    "metric": metric,
-                    "value": scores,
-                }
-            )
-    return runs
 
 
 def test_a_figure_of_many_metrics_wraps_its_panels_onto_rows(tmp_path) -> None:
