@@ -144,36 +144,56 @@ def difference(
     return mean, math.nan, math.nan
 
 
+def route_contributions(a: pd.DataFrame, b: pd.DataFrame, column: str) -> pd.Series | None:
+    """What each route pair (scenario, route seed) adds to one seed's ``a - b`` of ``column``
+    (two runs' ``by_item``), such that their variance over the ``n`` pairs, divided by ``n``, is
+    the variance the routes' sampling gives that difference. For a mean over routes (``COLUMNS``)
+    it is the routes' paired difference. A rate over exposure (``RATES``: ``R = sum c / sum k``)
+    is a ratio of means, so each route adds its linearised residual ``(c - R k) / mean(k)``
+    (the delta method), ``a``'s minus ``b``'s. None where a metric is missing."""
+    if column in COLUMNS:
+        metric, scale, _ = COLUMNS[column]
+        if metric not in a or metric not in b:
+            return None
+        return ((a[metric] - b[metric]) * scale).dropna()
+    count, exposure, scale = RATES[column]
+    if not {count, exposure} <= set(a) & set(b):
+        return None
+    paired = pd.concat({"a": a[[count, exposure]], "b": b[[count, exposure]]}, axis=1).dropna()
+    residuals = []
+    for side in ("a", "b"):
+        c, k = paired[side][count], paired[side][exposure]
+        if not k.sum() > 0:
+            return None
+        residuals.append((c - c.sum() / k.sum() * k) / k.mean())
+    return (residuals[0] - residuals[1]) * scale
+
+
 def route_sampling_variance(
     a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], column: str
 ) -> float:
-    """The variance a seed's mean ``a - b`` (a ``COLUMNS`` column) has from its routes'
-    sampling alone: the mean over common seeds of ``var(d) / n``, ``d`` the seed's ``n`` route
-    differences paired by (scenario, route seed). nan with fewer than two common seeds or a
-    non-route column."""
+    """The variance a seed's ``a - b`` (a ``COLUMNS`` or ``RATES`` column) has from its routes'
+    sampling alone: the mean over common seeds of ``var(route_contributions) / n``, over the
+    seed's ``n`` route pairs. nan with fewer than two common seeds or an event column."""
     seeds = sorted(set(a) & set(b))
-    if column not in COLUMNS or len(seeds) < 2:
+    if column not in {**COLUMNS, **RATES} or len(seeds) < 2:
         return math.nan
-    metric, scale, _ = COLUMNS[column]
     sampling = []
     for seed in seeds:
-        x, y = (by_item(run[seed]).get(metric) for run in (a, b))
-        if x is None or y is None:
-            return math.nan
-        paired = ((x - y) * scale).dropna()
-        if len(paired) < 2:
+        paired = route_contributions(by_item(a[seed]), by_item(b[seed]), column)
+        if paired is None or len(paired) < 2:
             return math.nan
         sampling.append(paired.var(ddof=1) / len(paired))
     return float(np.mean(sampling))
 
 
 def route_share(a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], column: str) -> float:
-    """How much of the seeds' spread in ``a - b`` (a ``COLUMNS`` column) the routes' sampling
-    explains: ``route_sampling_variance`` over the variance of the seeds' differences that
-    ``difference`` takes its interval from. Near 1 (or above it: the training's own share is
+    """How much of the seeds' spread in ``a - b`` (a ``COLUMNS`` or ``RATES`` column) the routes'
+    sampling explains: ``route_sampling_variance`` over the variance of the seeds' differences
+    that ``difference`` takes its interval from. Near 1 (or above it: the training's own share is
     then too small to measure) more routes per seed narrow the interval; near 0 the trainings
     differ, and only more seeds do. Both variances are estimated from the seeds at hand, so with
-    a few seeds the share is rough. nan with fewer than two common seeds, a non-route column, or
+    a few seeds the share is rough. nan with fewer than two common seeds, an event column, or
     no spread."""
     sampling = route_sampling_variance(a, b, column)
     if math.isnan(sampling):
@@ -190,7 +210,7 @@ def floored_difference(
     least what its routes' sampling gives it, so where the seeds happen to agree more closely
     (rare 0/1 events: four seeds each one collision apart read a zero-width interval) the
     interval does not narrow below what the routes allow. ``difference`` where the floor is not
-    defined (a non-route column, fewer than two seeds)."""
+    defined (an event column, fewer than two seeds)."""
     diffs = seed_differences(a, b, column)
     sampling = route_sampling_variance(a, b, column)
     if math.isnan(sampling) or len(diffs) < 2:
@@ -390,8 +410,9 @@ def markdown(table: pd.DataFrame, claims: list[dict], ablation: DictConfig) -> s
         "",
         "## Claims",
         "",
-        "Each difference is paired by seed, with its 95% interval (for a mean over routes, the"
-        " seeds' variance taken as at least what sampling the routes gives a seed: seeds that"
+        "Each difference is paired by seed, with its 95% interval (for a mean or a per-km rate"
+        " over routes, the seeds' variance taken as at least what sampling the routes gives a"
+        " seed: seeds that"
         ' agree by chance do not narrow it); "routes" is the share of the seeds\' spread in it'
         " that sampling the routes explains: near 100% more routes per seed narrow the interval,"
         " well below it only more seeds do.",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import subprocess
@@ -152,7 +153,7 @@ def test_route_share_is_the_routes_sampling_variance_over_the_seeds_spread() -> 
         {"a": [[1, 0, 1, 0], [1, 1, 0, 0]], "b": [[0, 0, 0, 0], [1, 1, 0, 0]]}, "collision"
     )
     assert report.route_share(runs["a"], runs["b"], "Collision") == pytest.approx(1 / 3)
-    assert np.isnan(report.route_share(runs["a"], runs["b"], "CollisionPerKm"))  # not per route
+    assert np.isnan(report.route_share(runs["a"], runs["b"], "CollisionPerKm"))  # no km stored
     assert np.isnan(report.route_share({0: runs["a"][0]}, {0: runs["b"][0]}, "Collision"))
 
 
@@ -173,6 +174,45 @@ def test_the_floored_interval_is_never_narrower_than_the_routes_sampling() -> No
     plain = report.difference(spread["a"], spread["b"], "Collision")
     assert report.floored_difference(spread["a"], spread["b"], "Collision") == pytest.approx(plain)
     assert plain[1] < plain[0] < plain[2]  # the routes within each seed agree: no floor
+
+
+def rate_runs(collisions: dict[str, list[list[float]]], km: list[float]) -> dict:
+    """Row -> seed -> a run whose routes have the given collisions over ``km`` each."""
+    counts = fake_metric_runs(collisions, "collision")
+    metres = fake_metric_runs(
+        {r: [[k * 1000 for k in km]] * len(s) for r, s in collisions.items()}, "progress_m"
+    )
+    return {
+        row: {seed: pd.concat([run, metres[row][seed]]) for seed, run in seeds.items()}
+        for row, seeds in counts.items()
+    }
+
+
+def test_a_rate_per_km_is_floored_at_its_routes_poisson_like_sampling() -> None:
+    # Four seeds, each one collision in 4 routes of 0.5 km against none: 0.5 per km on every
+    # seed, a zero-width seeds' interval. The rate R = 1 / 2 km; the routes' linearised
+    # residuals (c - R k) / mean(k) are [1.5, -0.5, -0.5, -0.5] per km, of variance 1, so over
+    # 4 routes a seed's rate has variance 0.25 (a Poisson count of 1 over 2 km: 0.5^2).
+    runs = rate_runs({"a": [[1, 0, 0, 0]] * 4, "b": [[0, 0, 0, 0]] * 4}, [0.5] * 4)
+    assert report.difference(runs["a"], runs["b"], "CollisionPerKm") == (0.5, 0.5, 0.5)
+    assert report.route_sampling_variance(runs["a"], runs["b"], "CollisionPerKm") == 0.25
+    mean, low, high = report.floored_difference(runs["a"], runs["b"], "CollisionPerKm")
+    half = stats.t.ppf(0.975, 3) * math.sqrt(0.25 / 4)
+    assert mean == 0.5 and (low, high) == (pytest.approx(0.5 - half), pytest.approx(0.5 + half))
+
+
+def test_a_rates_sampling_variance_averages_to_its_exact_variance() -> None:
+    # 100 seeds x 80 routes of fixed lengths, 0.1 to 1 km, each colliding with probability 0.06
+    # on both rows: a seed's rate sum(c) / K has the exact variance n p (1 - p) / K^2 per row.
+    # Over eight draws of this data the estimate's ratio to it had mean 0.99 and spread 0.04,
+    # so 0.15 is more than three spreads.
+    rng = np.random.default_rng(1)
+    km = rng.uniform(0.1, 1.0, 80)
+    hits = {r: [(rng.random(80) < 0.06).astype(float).tolist() for _ in range(100)] for r in "ab"}
+    runs = rate_runs(hits, km.tolist())
+    exact = 2 * 80 * 0.06 * 0.94 / km.sum() ** 2
+    estimate = report.route_sampling_variance(runs["a"], runs["b"], "CollisionPerKm")
+    assert estimate == pytest.approx(exact, rel=0.15)
 
 
 @pytest.mark.parametrize("seed_effect", [0.0, 0.3], ids=["routes_only", "seeds_differ"])
