@@ -5,7 +5,9 @@ column, each row's mean over its seeds [95% t-interval], ``a - b`` paired over t
 seeds [95% interval], the same with the seeds' variance floored at what the routes' sampling
 gives a seed (``report.floored_difference``: rare events on a few seeds can agree to a
 zero-width interval) and the share of that difference's spread the routes' sampling explains
-(``report.route_share``). A ``RUN`` is ``<ablation>/<row>`` as the sweep names its runs
+(``report.route_share``); for a share of routes (``Collision``, ``SR``, ...) also the routes
+where only ``a`` or only ``b`` had it, over all the common seeds, with their exact sign test.
+A ``RUN`` is ``<ablation>/<row>`` as the sweep names its runs
 (``quality/rawmpc``). This is the report's comparison for rows the ablation's claims do not
 pair: rows of two sweep directories (the same row under two command lines, say) or two rows of
 one store. ``--route-seeds FIRST STOP`` keeps only the tasks whose route seed lies in
@@ -19,12 +21,16 @@ import math
 from pathlib import Path
 
 import pandas as pd
+from scipy import stats
 
 from rawmpc_lit.eval.store import ResultStore
 from rawmpc_lit.eval.table import (
+    COLUMNS,
     RATES,
+    SHARES,
     add_columns_option,
     add_route_seeds_option,
+    by_item,
     interval_text,
     route_seeds,
     within,
@@ -49,6 +55,37 @@ def runs_in(store: ResultStore) -> set[tuple[str, str]]:
     """The ``(ablation, row)`` pairs of a store's sweep runs (``<ablation>/<row>/seed<k>``)."""
     names = store.current_frame().run_id.unique()
     return {tuple(name.split("/")[:2]) for name in names if name.count("/") == 2}
+
+
+def discordant_routes(
+    a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], column: str
+) -> tuple[int, int, float]:
+    """For a share of routes (``SHARES``: 0 or 1 on each route), over every common seed's routes
+    paired by (scenario, route seed): how many routes have it under ``a`` only and under ``b``
+    only, and the exact two-sided sign test's p of those counts (McNemar's exact test: were the
+    rows alike, each such route would be ``a``'s or ``b``'s with probability 1/2). It treats
+    all routes as independent, the trainings' spread left out: it tests the routes, not the
+    seeds. (0, 0, nan) without such routes."""
+    metric = COLUMNS[column][0]
+    only_a = only_b = 0
+    for seed in sorted(set(a) & set(b)):
+        x, y = (by_item(runs[seed]).get(metric) for runs in (a, b))
+        if x is None or y is None:
+            continue
+        paired = pd.concat({"a": x, "b": y}, axis=1).dropna()
+        only_a += int(((paired.a > 0) & (paired.b == 0)).sum())
+        only_b += int(((paired.b > 0) & (paired.a == 0)).sum())
+    if only_a + only_b == 0:
+        return 0, 0, math.nan
+    return only_a, only_b, float(stats.binomtest(only_a, only_a + only_b).pvalue)
+
+
+def discordant_text(a: dict[int, pd.DataFrame], b: dict[int, pd.DataFrame], column: str) -> str:
+    """``discordant_routes`` as the table prints it: ``a only / b only (p)``."""
+    if column not in SHARES:
+        return "–"
+    only_a, only_b, p = discordant_routes(a, b, column)
+    return f"{only_a} / {only_b}" + (f" (p {p:.2g})" if math.isfinite(p) else "")
 
 
 def comparison(
@@ -77,6 +114,7 @@ def comparison(
                 "a - b, paired": interval_text(*difference(a, b, column), digits),
                 "routes' floor": interval_text(*floored_difference(a, b, column), digits),
                 "routes' share": f"{min(share, 1.0):.0%}" if math.isfinite(share) else "–",
+                "a only / b only": discordant_text(a, b, column),
                 "seeds": len(common),
             }
         )
