@@ -25,7 +25,6 @@ from scipy import stats
 
 from rawmpc_lit.eval.store import ResultStore
 from rawmpc_lit.eval.table import (
-    COLUMNS,
     RATES,
     SHARES,
     add_columns_option,
@@ -35,7 +34,15 @@ from rawmpc_lit.eval.table import (
     route_seeds,
     within,
 )
-from rawmpc_lit.report import cell, difference, floored_difference, load_runs, route_share
+from rawmpc_lit.report import (
+    cell,
+    difference,
+    floored_difference,
+    load_runs,
+    replicates,
+    route_contributions,
+    route_share,
+)
 
 DEFAULT_COLUMNS = ("Collision", "CollisionPerKm", "OffRoad", "Stuck", "RC", "DS")
 
@@ -65,16 +72,16 @@ def discordant_routes(
     only, and the exact two-sided sign test's p of those counts (McNemar's exact test: were the
     rows alike, each such route would be ``a``'s or ``b``'s with probability 1/2). It treats
     all routes as independent, the trainings' spread left out: it tests the routes, not the
-    seeds. (0, 0, nan) without such routes."""
-    metric = COLUMNS[column][0]
+    seeds. Where both rows' seeds are ``replicates`` of one run, that run's routes count once.
+    (0, 0, nan) without such routes."""
+    seeds = sorted(set(a) & set(b))
+    if replicates(a) and replicates(b):
+        seeds = seeds[:1]
     only_a = only_b = 0
-    for seed in sorted(set(a) & set(b)):
-        x, y = (by_item(runs[seed]).get(metric) for runs in (a, b))
-        if x is None or y is None:
-            continue
-        paired = pd.concat({"a": x, "b": y}, axis=1).dropna()
-        only_a += int(((paired.a > 0) & (paired.b == 0)).sum())
-        only_b += int(((paired.b > 0) & (paired.a == 0)).sum())
+    for seed in seeds:
+        paired = route_contributions(by_item(a[seed]), by_item(b[seed]), column)
+        if paired is not None:
+            only_a, only_b = only_a + int((paired > 0).sum()), only_b + int((paired < 0).sum())
     if only_a + only_b == 0:
         return 0, 0, math.nan
     return only_a, only_b, float(stats.binomtest(only_a, only_a + only_b).pvalue)

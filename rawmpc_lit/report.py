@@ -150,7 +150,10 @@ def route_contributions(a: pd.DataFrame, b: pd.DataFrame, column: str) -> pd.Ser
     the variance the routes' sampling gives that difference. For a mean over routes (``COLUMNS``)
     it is the routes' paired difference. A rate over exposure (``RATES``: ``R = sum c / sum k``)
     is a ratio of means, so each route adds its linearised residual ``(c - R k) / mean(k)``
-    (the delta method), ``a``'s minus ``b``'s. None where a metric is missing."""
+    (the delta method), ``a``'s minus ``b``'s, with ``R`` and ``mean(k)`` over the paired
+    routes. Only routes both runs hold count (where one holds more, its value, over all of
+    them, may differ from the paired routes'). None where a metric is missing or a run's paired
+    routes have no exposure."""
     if column in COLUMNS:
         metric, scale, _ = COLUMNS[column]
         if metric not in a or metric not in b:
@@ -174,7 +177,10 @@ def route_sampling_variance(
 ) -> float:
     """The variance a seed's ``a - b`` (a ``COLUMNS`` or ``RATES`` column) has from its routes'
     sampling alone: the mean over common seeds of ``var(route_contributions) / n``, over the
-    seed's ``n`` route pairs. nan with fewer than two common seeds or an event column."""
+    seed's ``n`` route pairs. A seed without an event in either run adds 0, as it should on
+    average (each seed's estimate is unbiased, the mean over seeds too). nan with fewer than two
+    common seeds, an event column, or a seed whose ``route_contributions`` are None or fewer
+    than two."""
     seeds = sorted(set(a) & set(b))
     if column not in {**COLUMNS, **RATES} or len(seeds) < 2:
         return math.nan

@@ -47,20 +47,27 @@ def test_the_routes_floor_widens_an_interval_the_seeds_agree_on_by_chance(tmp_pa
 
 def test_routes_where_only_one_row_collided_get_an_exact_sign_test(tmp_path, capsys) -> None:
     store = tmp_path / "r.sqlite"
-    # Scores under 50 collide. Seeds 0-3: route 0 collides under both, route 1 under old only
-    # (4 routes, p = 2 / 2^4); seed 4, which old lacks, is not paired.
-    file_row(store, "quality/new", {seed: [0, 90, 90] for seed in range(5)})
-    file_row(store, "quality/old", {seed: [0, 0, 90] for seed in range(4)})
+    # Scores under 50 collide; the last route's score tells the seeds apart. Seeds 0-3: route 0
+    # collides under both, route 1 under old only (4 routes, p = 2 / 2^4); seed 4, which old
+    # lacks, is not paired.
+    file_row(store, "quality/new", {seed: [0, 90, 90 + seed] for seed in range(5)})
+    file_row(store, "quality/old", {seed: [0, 0, 90 + seed] for seed in range(4)})
     argv = ["--a", str(store), "quality/new", "--b", str(store), "quality/old"]
     assert compare.main([*argv, "--columns", "Collision", "DS"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert "| 0 / 4 (p 0.12) " in next(x for x in lines if x.startswith("| Collision"))
     assert "| –    " in next(x for x in lines if x.startswith("| DS"))  # not a share of routes
     # Per seed: route 0 under old only, route 1 under both, route 2 under mixed only.
-    file_row(store, "quality/mixed", {seed: [90, 0, 0] for seed in range(4)})
+    file_row(store, "quality/mixed", {seed: [90, 0, 0 + seed] for seed in range(4)})
     argv[2] = "quality/mixed"
     assert compare.main([*argv, "--columns", "Collision"]) == 0
     assert "| 4 / 4 (p 1) " in capsys.readouterr().out
+    # Two rows whose seeds each reproduce one run (a rule-based driver's): its routes count once.
+    file_row(store, "quality/rule_new", {seed: [0, 90, 90] for seed in range(4)})
+    file_row(store, "quality/rule_old", {seed: [0, 0, 90] for seed in range(4)})
+    argv[2], argv[5] = "quality/rule_new", "quality/rule_old"
+    assert compare.main([*argv, "--columns", "Collision"]) == 0
+    assert "| 0 / 1 (p 1) " in capsys.readouterr().out
 
 
 def test_route_seeds_keep_only_the_routes_in_their_range(tmp_path, capsys) -> None:

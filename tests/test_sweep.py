@@ -195,7 +195,8 @@ def test_a_rate_per_km_is_floored_at_its_routes_poisson_like_sampling() -> None:
     # 4 routes a seed's rate has variance 0.25 (a Poisson count of 1 over 2 km: 0.5^2).
     runs = rate_runs({"a": [[1, 0, 0, 0]] * 4, "b": [[0, 0, 0, 0]] * 4}, [0.5] * 4)
     assert report.difference(runs["a"], runs["b"], "CollisionPerKm") == (0.5, 0.5, 0.5)
-    assert report.route_sampling_variance(runs["a"], runs["b"], "CollisionPerKm") == 0.25
+    variance = report.route_sampling_variance(runs["a"], runs["b"], "CollisionPerKm")
+    assert variance == pytest.approx(0.25)
     mean, low, high = report.floored_difference(runs["a"], runs["b"], "CollisionPerKm")
     half = stats.t.ppf(0.975, 3) * math.sqrt(0.25 / 4)
     assert mean == 0.5 and (low, high) == (pytest.approx(0.5 - half), pytest.approx(0.5 + half))
