@@ -178,9 +178,9 @@ def route_sampling_variance(
     """The variance a seed's ``a - b`` (a ``COLUMNS`` or ``RATES`` column) has from its routes'
     sampling alone: the mean over common seeds of ``var(route_contributions) / n``, over the
     seed's ``n`` route pairs. A seed without an event in either run adds 0, as it should on
-    average (each seed's estimate is unbiased, the mean over seeds too). nan with fewer than two
-    common seeds, an event column, or a seed whose ``route_contributions`` are None or fewer
-    than two."""
+    average (each seed's estimate is unbiased, or nearly so for a rate, and so is their mean).
+    nan with fewer than two common seeds, an event column, or a seed whose
+    ``route_contributions`` are None or fewer than two."""
     seeds = sorted(set(a) & set(b))
     if column not in {**COLUMNS, **RATES} or len(seeds) < 2:
         return math.nan

@@ -176,7 +176,9 @@ def test_the_floored_interval_is_never_narrower_than_the_routes_sampling() -> No
     assert plain[1] < plain[0] < plain[2]  # the routes within each seed agree: no floor
 
 
-def rate_runs(collisions: dict[str, list[list[float]]], km: list[float]) -> dict:
+def rate_runs(
+    collisions: dict[str, list[list[float]]], km: list[float]
+) -> dict[str, dict[int, pd.DataFrame]]:
     """Row -> seed -> a run whose routes have the given collisions over ``km`` each."""
     counts = fake_metric_runs(collisions, "collision")
     metres = fake_metric_runs(
