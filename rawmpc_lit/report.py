@@ -182,7 +182,7 @@ def route_sampling_variance(
     nan with fewer than two common seeds, an event column, or a seed whose
     ``route_contributions`` are None or fewer than two."""
     seeds = sorted(set(a) & set(b))
-    if column not in {**COLUMNS, **RATES} or len(seeds) < 2:
+    if (column not in COLUMNS and column not in RATES) or len(seeds) < 2:
         return math.nan
     sampling = []
     for seed in seeds:
@@ -418,10 +418,9 @@ def markdown(table: pd.DataFrame, claims: list[dict], ablation: DictConfig) -> s
         "",
         "Each difference is paired by seed, with its 95% interval (for a mean or a per-km rate"
         " over routes, the seeds' variance taken as at least what sampling the routes gives a"
-        " seed: seeds that"
-        ' agree by chance do not narrow it); "routes" is the share of the seeds\' spread in it'
-        " that sampling the routes explains: near 100% more routes per seed narrow the interval,"
-        " well below it only more seeds do.",
+        ' seed: seeds that agree by chance do not narrow it); "routes" is the share of the'
+        " seeds' spread in it that sampling the routes explains: near 100% more routes per seed"
+        " narrow the interval, well below it only more seeds do.",
         "",
     ]
     for claim in claims:
