@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sqlite3
 import subprocess
@@ -10,6 +11,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from helpers import PROC, children, crash_env, edit_env_file, kill_when, survivors_of_sigterm
 from hydra import compose, initialize_config_dir
@@ -22,7 +24,7 @@ from rawmpc_lit.eval.figures import to_pixels
 from rawmpc_lit.eval.metrics import poisson_rate, wilson
 from rawmpc_lit.eval.routes import RouteTrajectory, drive_route, infractions, onsets, route_metrics
 from rawmpc_lit.eval.runner import scenario_config
-from rawmpc_lit.eval.store import ResultStore, RouteKey
+from rawmpc_lit.eval.store import COLUMNS, ResultStore, RouteKey
 from rawmpc_lit.eval.store import main as store_main
 from rawmpc_lit.evaluate import evaluate
 from rawmpc_lit.lit.replay import ReplayBuffer
@@ -158,6 +160,33 @@ def test_merged_stores_read_as_one_and_keep_each_runs_last_evaluation(tmp_path) 
     for stores in ([str(tmp_path / "missing.sqlite")], [str(first.path), str(merged)]):
         with pytest.raises(SystemExit):
             store_main(["merge", "--into", str(merged), *stores])
+
+
+def test_an_extract_holds_the_current_rows_of_the_runs_named_and_no_others(tmp_path) -> None:
+    source = ResultStore(tmp_path / "all.sqlite")
+    for run, config, value in (("q/a/seed0", "old", 1.0), ("q/a/seed0", "new", 2.0)):
+        for seed in (10_000, 10_001):
+            source.add(RouteKey(run, "rawmpc", config, "highway", seed), {"collision": value})
+    source.mark_evaluated("q/a/seed0", "new")
+    source.add(RouteKey("q/b/seed0", "idm", "h", "highway", 10_000), {"collision": 3.0})
+    source.mark_evaluated("q/b/seed0", "h")
+    source.add(RouteKey("other/seed0", "idm", "h", "highway", 10_000), {"collision": 4.0})
+    into = tmp_path / "extract.sqlite"
+    assert (
+        store_main(["extract", str(source.path), "--runs", "q/a/", "q/b/", "--into", str(into)])
+        == 0
+    )
+    extract = ResultStore(into)
+    assert len(extract.frame()) == 3  # the old configuration and the other run are left out
+    wanted = source.current_frame().query("run_id != 'other/seed0'")
+    key = list(COLUMNS)
+    got = extract.current_frame().sort_values(key).reset_index(drop=True)
+    pd.testing.assert_frame_equal(got, wanted.sort_values(key).reset_index(drop=True))
+    with contextlib.closing(sqlite3.connect(into)) as db:  # their log entries came along
+        logged = set(db.execute("SELECT run_id, config_hash FROM evaluations"))
+    assert logged == {("q/a/seed0", "new"), ("q/b/seed0", "h")}
+    with pytest.raises(SystemExit):  # no run matches
+        store_main(["extract", str(source.path), "--runs", "none/", "--into", str(into)])
 
 
 def test_table_has_a_row_per_config_of_an_agent(tmp_path) -> None:
@@ -327,6 +356,19 @@ def test_a_task_files_its_metrics_under_the_key_and_its_pdms_reference_under_the
     ]
 
 
+def test_the_pdms_reference_depends_on_the_oracles_planner_settings_only(tmp_path) -> None:
+    base = runner.reference_hash(eval_cfg(tmp_path, "agent=idm"), "highway")
+    agent_only = (
+        "planner.map_check=true",
+        "planner.check_clearance=0.5",
+        "planner.kinematic_ego=true",
+    )
+    for override in agent_only:  # what the evaluated agent's planning reads, not the oracle
+        assert runner.reference_hash(eval_cfg(tmp_path, "agent=idm", override), "highway") == base
+    for override in ("planner.horizon=5", "planner.num_candidates=4", "planner=highway_scale"):
+        assert runner.reference_hash(eval_cfg(tmp_path, "agent=idm", override), "highway") != base
+
+
 def test_an_edit_of_a_scenario_file_it_reads_changes_the_results_key(tmp_path, monkeypatch) -> None:
     # Trained on the merge, evaluated on the highway: the config holds the highway's name only.
     evaluated = ("agent=idm", "env=merge", "eval.scenarios=[highway]")
@@ -382,11 +424,11 @@ def test_an_evaluation_stopped_early_drops_its_queued_routes(tmp_path) -> None:
     assert len(todo) == 40
     results = runner.execute(cfg, None, todo, workers=2)
     next(results)
-    results.close()  # as Ctrl-C does in the loop over them: the routes running end, no others
+    results.close()  # as Ctrl-C does in the loop over them: the routes running end unfinished
     driven = list((tmp_path / "out" / "trajectories").glob("*.npz"))
-    # The first route, those that ended meanwhile and the few the two workers held (about 3 to
-    # 6, more on a busy machine); driving every queued route would leave 40.
-    assert 1 <= len(driven) <= 20, len(driven)
+    # The first route and any that ended as it was yielded; the routes the two workers held
+    # save nothing, and driving every queued route would leave 40.
+    assert 1 <= len(driven) <= 3, len(driven)
 
 
 @pytest.mark.slow

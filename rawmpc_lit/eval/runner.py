@@ -16,9 +16,7 @@ the missing tasks gets the same numbers as an uninterrupted one.
 from __future__ import annotations
 
 import json
-import multiprocessing
 from collections.abc import Iterator, Mapping
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -34,7 +32,7 @@ from rawmpc_lit.agents.privileged import OracleAgent
 from rawmpc_lit.env import make_env
 from rawmpc_lit.env.collector import default_workers
 from rawmpc_lit.env_configs import env_node, extra_scenarios
-from rawmpc_lit.eval import events, pdms
+from rawmpc_lit.eval import events, pdms, pool
 from rawmpc_lit.eval.routes import drive_route, route_metrics
 from rawmpc_lit.eval.store import ResultStore, RouteKey
 from rawmpc_lit.fingerprint import code_fingerprint
@@ -89,13 +87,24 @@ def scenario_config(cfg: DictConfig, scenario: str) -> dict[str, Any]:
     return env_node(scenario, cfg.eval.weather, OmegaConf.select(cfg, "env.config.observation"))
 
 
+ORACLE_PLANNER_KEYS = ("event_weights", "horizon", "num_candidates")
+"""The planner settings the PDMS reference's oracle reads: its cost's weights, H and N."""
+
+
+def oracle_planner(cfg: DictConfig) -> dict[str, Any]:
+    """``cfg.planner``'s settings for the PDMS reference's oracle (``ORACLE_PLANNER_KEYS``)."""
+    planner = OmegaConf.to_container(cfg.planner, resolve=True)
+    return {key: planner[key] for key in ORACLE_PLANNER_KEYS}
+
+
 def reference_hash(cfg: DictConfig, scenario: str) -> str:
-    """What the oracle's PDMS reference from a logged state depends on."""
+    """What the oracle's PDMS reference from a logged state depends on (of the planner, only
+    what the oracle reads: an option of the evaluated agent's planning shares the reference)."""
     return hashing.config_hash(
         {
             "env": scenario_config(cfg, scenario),
             "pdms": {k: v for k, v in cfg.eval.pdms.items() if k != "routes"},
-            "planner": cfg.planner,
+            "planner": oracle_planner(cfg),
             "history": cfg.model.history,
         },
         code=code_fingerprint((pdms.__name__, OracleAgent.__module__)),
@@ -181,11 +190,11 @@ def run_task(task: Task) -> tuple[Task, dict[str, float], dict[str, float] | Non
             return task, {"pdms": float("nan")}, None
         reference, new_reference = task.reference_progress, None
         if reference is None:
-            planner = cfg.planner
+            planner = oracle_planner(cfg)
             oracle = OracleAgent(
-                dict(planner.event_weights),
-                planner.horizon,
-                planner.num_candidates,
+                planner["event_weights"],
+                planner["horizon"],
+                planner["num_candidates"],
                 p.reference_replan_every,
                 seed=task.seed,
             )
@@ -203,7 +212,8 @@ def run_task(task: Task) -> tuple[Task, dict[str, float], dict[str, float] | Non
 def execute(
     cfg: DictConfig, run_dir: Path | None, todo: list[Task], workers: int | None
 ) -> Iterator[tuple[Task, dict[str, float], dict[str, float] | None]]:
-    """Run ``todo``, in ``workers`` processes (one per core by default), yielding as they end."""
+    """Run ``todo``, in ``workers`` processes (one per core by default), yielding as they end;
+    stopped early, the routes running are dropped with the queued ones (``pool.unordered``)."""
     resolved = OmegaConf.to_container(cfg, resolve=True)
     workers = min(workers or default_workers(), max(len(todo), 1))
     args = (resolved, None if run_dir is None else str(run_dir))
@@ -211,14 +221,7 @@ def execute(
         init_worker(*args)
         yield from map(run_task, todo)
         return
-    context = multiprocessing.get_context("spawn")
-    initargs = (*args, 1)  # one torch thread per worker process
-    pool = ProcessPoolExecutor(workers, context, initializer=init_worker, initargs=initargs)
-    try:
-        for future in as_completed([pool.submit(run_task, task) for task in todo]):
-            yield future.result()
-    finally:  # also when stopped early (Ctrl-C, a failed task): the queued tasks are dropped
-        pool.shutdown(wait=True, cancel_futures=True)
+    yield from pool.unordered(run_task, todo, workers, init_worker, (*args, 1))  # 1 torch thread
 
 
 def file_result(

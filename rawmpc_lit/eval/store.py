@@ -13,7 +13,9 @@ same directory). The store also logs which configuration each run id was last ev
 ``python -m rawmpc_lit.eval.store merge --into OUT STORE [STORE ...]`` files the rows of several
 stores in one, say a sweep extended with new seeds into a directory of its own, so that
 ``python -m rawmpc_lit.report ablation=<name> results=OUT`` and ``rawmpc_lit.eval.table`` read
-them together.
+them together. ``python -m rawmpc_lit.eval.store extract STORE --runs PREFIX [PREFIX ...] --into
+OUT`` files only the current rows of the runs whose ids start so: a small store that keeps one
+table's results beside its report.
 """
 
 from __future__ import annotations
@@ -147,6 +149,38 @@ class ResultStore:
             db.close()
         return added
 
+    def extract(self, into: ResultStore, prefixes: Iterable[str]) -> int:
+        """File in ``into`` the current rows (``current_frame``) of the runs whose id starts with
+        one of ``prefixes``, and their log entries, so that ``into`` reads them as this store
+        does: a small store of one table's runs to keep with its report. Returns how many rows
+        were added."""
+        prefixes = tuple(prefixes)
+        if not prefixes:
+            raise ValueError("extract needs at least one run id prefix")
+        if into.path.resolve() == self.path.resolve():
+            raise ValueError(f"cannot extract {self.path} into itself")
+        frame = self.current_frame()
+        frame = frame[frame.run_id.str.startswith(prefixes)]
+        if frame.empty:
+            raise ValueError(f"no run of {self.path} has an id starting with {', '.join(prefixes)}")
+        before = len(into.frame())
+        for key, rows in frame.groupby(list(COLUMNS[:5]), sort=False):
+            into.add(RouteKey(*key), dict(zip(rows.metric, rows.value, strict=True)))
+        runs = set(frame.run_id)
+        db = self._connect()
+        try:
+            logged = db.execute("SELECT run_id, config_hash, evaluated_at FROM evaluations")
+            entries = [entry for entry in logged if entry[0] in runs]
+        finally:
+            db.close()
+        into_db = into._connect()
+        try:
+            with into_db:
+                into_db.executemany("INSERT OR REPLACE INTO evaluations VALUES (?, ?, ?)", entries)
+        finally:
+            into_db.close()
+        return len(into.frame()) - before
+
     def current_frame(self) -> pd.DataFrame:
         """Every run's rows of the configuration it was last evaluated with; a run that
         ``mark_evaluated`` never logged (a store from before the log) keeps the configuration of
@@ -195,6 +229,14 @@ def main(argv: list[str] | None = None) -> int:
     merge = commands.add_parser("merge", help="file the rows of several stores in one")
     merge.add_argument("stores", nargs="+", type=Path, help="the stores to read")
     merge.add_argument("--into", type=Path, required=True, help="the store to write (created)")
+    extract = commands.add_parser(
+        "extract", help="file the current rows of some runs of a store in another"
+    )
+    extract.add_argument("stores", nargs=1, type=Path, metavar="store", help="the store to read")
+    extract.add_argument(
+        "--runs", nargs="+", required=True, metavar="PREFIX", help="run ids starting with these"
+    )
+    extract.add_argument("--into", type=Path, required=True, help="the store to write (created)")
     args = parser.parse_args(argv)
     missing = [str(path) for path in args.stores if not path.is_file()]
     if missing:
@@ -203,7 +245,15 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--into {args.into} is also one of the stores to read")
     into = ResultStore(args.into)
     for path in args.stores:
-        print(f"{path}: {into.merge(ResultStore(path))} rows added to {args.into}")
+        source = ResultStore(path)
+        if args.command == "merge":
+            added = into.merge(source)
+        else:
+            try:
+                added = source.extract(into, args.runs)
+            except ValueError as error:
+                parser.error(str(error))
+        print(f"{path}: {added} rows added to {args.into}")
     return 0
 
 

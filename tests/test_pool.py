@@ -1,0 +1,33 @@
+from __future__ import annotations
+
+import math
+import multiprocessing
+import time
+
+import pytest
+
+from rawmpc_lit.eval.pool import unordered
+
+
+def test_every_item_is_computed_once() -> None:
+    assert sorted(unordered(math.factorial, range(8), workers=2)) == [
+        math.factorial(n) for n in range(8)
+    ]
+
+
+def test_a_closed_run_ends_its_running_items_at_once() -> None:
+    results = unordered(time.sleep, [0, 60, 60, 60], workers=2)
+    assert next(results) is None  # sleep(0) ended; the workers now hold two sleeps of 60 s
+    workers = multiprocessing.active_children()
+    assert len(workers) == 2
+    start = time.perf_counter()
+    results.close()
+    assert time.perf_counter() - start < 20  # not the 60 s their sleeps would take
+    assert not any(worker.is_alive() for worker in workers)
+
+
+def test_an_item_that_fails_stops_the_run_with_its_error() -> None:
+    results = unordered(math.sqrt, [-1.0, *[4.0] * 6], workers=2)
+    with pytest.raises(ValueError, match="math domain error"):
+        list(results)
+    assert not multiprocessing.active_children()
