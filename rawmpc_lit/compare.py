@@ -11,7 +11,8 @@ A ``RUN`` is ``<ablation>/<row>`` as the sweep names its runs
 (``quality/rawmpc``). This is the report's comparison for rows the ablation's claims do not
 pair: rows of two sweep directories (the same row under two command lines, say) or two rows of
 one store. ``--route-seeds FIRST STOP`` keeps only the tasks whose route seed lies in
-``[FIRST, STOP)``: a 60-route run's first 30 routes, or its routes 30-59 alone.
+``[FIRST, STOP)``: a 60-route run's first 30 routes, or its routes 30-59 alone;
+``--scenarios S [S ...]`` only the tasks of those scenarios.
 """
 
 from __future__ import annotations
@@ -134,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.add_argument(f"--{side}", nargs=2, required=True, metavar=("STORE", "RUN"))
     add_columns_option(parser, DEFAULT_COLUMNS)
     add_route_seeds_option(parser)
+    parser.add_argument(
+        "--scenarios", nargs="+", metavar="S", help="only these scenarios (default: all)"
+    )
     args = parser.parse_args(argv)
     seeds = route_seeds(parser, args)
     sides = []
@@ -144,6 +148,11 @@ def main(argv: list[str] | None = None) -> int:
             runs = seed_runs(ResultStore(store_path), run)
         except ValueError as error:
             parser.error(str(error))
+        if args.scenarios:
+            held = set().union(*(set(frame.scenario) for frame in runs.values()))
+            if unknown := sorted(set(args.scenarios) - held):
+                parser.error(f"{run} has no routes of {unknown}; it has {sorted(held)}")
+            runs = {s: frame[frame.scenario.isin(args.scenarios)] for s, frame in runs.items()}
         kept = {seed: within(frame, seeds) for seed, frame in runs.items()}
         sides.append({seed: frame for seed, frame in kept.items() if len(frame)})
     try:
@@ -153,6 +162,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"a: {args.a[1]} ({args.a[0]})\nb: {args.b[1]} ({args.b[0]})")
     if seeds is not None:
         print(f"route seeds: {seeds.start} to {seeds.stop - 1}")
+    if args.scenarios:
+        print(f"scenarios: {', '.join(args.scenarios)}")
     print()
     print(table.to_markdown(index=False))
     return 0

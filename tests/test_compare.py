@@ -8,12 +8,13 @@ from rawmpc_lit import compare
 from rawmpc_lit.eval.store import ResultStore, RouteKey
 
 
-def file_row(path, run: str, per_seed: dict[int, list[float]]) -> None:
-    """Routes of sweep row ``run`` (``<ablation>/<row>``): seed -> each route's driving score."""
+def file_row(path, run: str, per_seed: dict[int, list[float]], scenario: str = "highway") -> None:
+    """Routes of sweep row ``run`` (``<ablation>/<row>``) in ``scenario``: seed -> each route's
+    driving score."""
     store = ResultStore(path)
     for seed, scores in per_seed.items():
         for route, score in enumerate(scores):
-            key = RouteKey(f"{run}/seed{seed}", "rawmpc", "cfg", "highway", 10_000 + route)
+            key = RouteKey(f"{run}/seed{seed}", "rawmpc", "cfg", scenario, 10_000 + route)
             store.add(key, {"driving_score": score, "collision": float(score < 50)})
 
 
@@ -86,6 +87,25 @@ def test_route_seeds_keep_only_the_routes_in_their_range(tmp_path, capsys) -> No
     with pytest.raises(SystemExit):
         compare.main([*argv, "--route-seeds", "10002", "10002"])
     assert "holds no seed" in capsys.readouterr().err
+
+
+def test_scenarios_keep_only_their_routes(tmp_path, capsys) -> None:
+    store = tmp_path / "r.sqlite"
+    # On the highway a scores 20 above b, in the construction zone 10 below: 5 above over both.
+    file_row(store, "quality/new", {0: [70, 70], 1: [80, 80]})
+    file_row(store, "quality/old", {0: [50, 50], 1: [60, 60]})
+    file_row(store, "quality/new", {0: [40, 40], 1: [50, 50]}, "construction_zone")
+    file_row(store, "quality/old", {0: [50, 50], 1: [60, 60]}, "construction_zone")
+    argv = ["--a", str(store), "quality/new", "--b", str(store), "quality/old", "--columns", "DS"]
+    for scenarios, gain in ((["highway"], "20.0"), (["construction_zone"], "-10.0"), ([], "5.0")):
+        assert compare.main([*argv, *(["--scenarios", *scenarios] if scenarios else [])]) == 0
+        out = capsys.readouterr().out
+        assert (f"scenarios: {', '.join(scenarios)}\n" in out) == bool(scenarios)
+        ds = next(line for line in out.splitlines() if line.startswith("| DS"))
+        assert f"| {gain} [{gain}, {gain}] " in ds
+    with pytest.raises(SystemExit):
+        compare.main([*argv, "--scenarios", "merge"])
+    assert "has no routes of ['merge']" in capsys.readouterr().err
 
 
 def test_the_command_names_what_it_cannot_compare(tmp_path, capsys) -> None:
