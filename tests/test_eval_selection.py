@@ -8,7 +8,14 @@ import pytest
 import torch
 from helpers import crash_env, preset
 
-from rawmpc_lit.agents.rawmpc import PlanningAgent, joined_proposals, random_proposals
+from rawmpc_lit.agents.rawmpc import (
+    STOP_ACTION,
+    PlanningAgent,
+    joined_proposals,
+    random_proposals,
+    stop_proposal,
+)
+from rawmpc_lit.env.raster import DEFAULT_SENSOR
 from rawmpc_lit.eval import selection
 from rawmpc_lit.eval.selection import (
     SOURCES,
@@ -22,7 +29,9 @@ from rawmpc_lit.eval.selection import (
 )
 from rawmpc_lit.eval.selection import within_state_auroc as auroc
 from rawmpc_lit.models import WorldModel
+from rawmpc_lit.planning.checked import path_checks
 from rawmpc_lit.planning.cost import CostBreakdown
+from rawmpc_lit.planning.settings import planner_settings
 
 WEIGHTS = {"collision_vehicle": 30.0, "collision_static": 30.0, "off_road": 10.0}
 WEIGHTS["rule_violation"] = 15.0
@@ -229,6 +238,38 @@ def test_joined_proposals_put_each_sources_candidates_after_the_last() -> None:
     assert out.shape == (1, 5, 4, 3)
     torch.testing.assert_close(out[:, :2], alone)
     torch.testing.assert_close(out[:, 2:], random_proposals(3, 4, seed=1)({}))
+
+
+def test_the_stop_candidate_stops_where_every_other_candidate_runs_into_the_car_ahead() -> None:
+    torch.manual_seed(0)
+    model = WorldModel(preset("smoke")).eval()
+    horizon, full_throttle = 6, torch.tensor([0.0, 1.0, 0.0]).expand(1, 3, 6, 3)
+    checks = path_checks(planner_settings({}, vehicle_check=True), DEFAULT_SENSOR, 0.5)
+    actions = []
+    for proposals in (
+        lambda obs: full_throttle,
+        joined_proposals(lambda obs: full_throttle, stop_proposal(horizon)),
+    ):
+        env = crash_env(gap=20.0)
+        obs = env.unwrapped.observation_type.observe()  # the car ahead in view
+        n = proposals(obs).shape[1]
+        planner = PlanningAgent(
+            model,
+            proposals,
+            WEIGHTS,
+            horizon,
+            n,
+            checks=checks,
+            kinematic_ego=True,
+            terminal_events=("collision_vehicle",),
+        )
+        planner.reset(env.unwrapped)
+        actions.append(planner.act(obs, {"time": 0.0}))
+        env.close()
+    assert actions[0].tolist() == [0.0, 1.0, 0.0]  # nothing else to pick: into the car
+    assert actions[1].tolist() == list(STOP_ACTION)  # the one candidate that brakes
+    stop = stop_proposal(4)({})
+    assert stop.shape == (1, 1, 4, 3) and (stop == torch.tensor(STOP_ACTION)).all()
 
 
 def test_weight_overrides_parse_known_events_and_refuse_the_rest() -> None:

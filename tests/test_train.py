@@ -18,6 +18,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from rawmpc_lit.agents.loading import random_candidate_agent, rawmpc_agent
+from rawmpc_lit.agents.rawmpc import STOP_ACTION
 from rawmpc_lit.env import make_env
 from rawmpc_lit.env.raster import OBSTACLE, RasterSpec
 from rawmpc_lit.env_configs import extra_scenarios
@@ -74,6 +75,17 @@ def test_smoke_training_leaves_checkpoints_that_load_and_drive(tmp_path) -> None
     mixed = rawmpc_agent(run_dir, random_candidates=4)  # 4 random smooth ones after the 10
     assert len(drive(mixed)) >= 3 and mixed.last_plan.candidates.shape[1] == 14
     assert len(drive(rawmpc_agent(run_dir, proposal_temperature=3.0))) >= 3
+    for stopping in (
+        rawmpc_agent(run_dir, stop_candidate=True),
+        random_candidate_agent(run_dir, stop_candidate=True),
+    ):
+        assert len(drive(stopping)) >= 3 and stopping.last_plan.candidates.shape[1] == 11
+        assert (stopping.last_plan.candidates[0, -1] == torch.tensor(STOP_ACTION)).all()
+    alone = {"action_selection": False}  # the proposer alone executes its first proposal
+    np.testing.assert_array_equal(
+        np.stack(drive(rawmpc_agent(run_dir, **alone))),
+        np.stack(drive(rawmpc_agent(run_dir, **alone, stop_candidate=True))),
+    )
     checked = rawmpc_agent(run_dir, map_check=True, vehicle_check=True)
     static, vehicles = checked.controller.predictor.checks
     assert isinstance(static, StaticMapCheck) and isinstance(vehicles, VehicleCheck)
@@ -103,6 +115,7 @@ def test_smoke_training_leaves_checkpoints_that_load_and_drive(tmp_path) -> None
         "calibrated_events",
         "random_candidates",
         "proposal_temperature",
+        "stop_candidate",
     ):
         del config.planner[option]
     OmegaConf.save(config, run_dir / "config.yaml")

@@ -2,6 +2,7 @@
 horizon: 10             # H
 num_candidates: 10      # N
 random_candidates: 0    # K random smooth candidates beside the N proposals (ours; 0: the paper's)
+stop_candidate: false   # ours (false: the paper's): one more candidate, last, that brakes fully to a standstill and stays, beside the proposals or random candidates
 proposal_temperature: 1.0  # scales the prior's std the proposals are drawn with (ours; 1: the paper's; 0: the prior's mean)
 action_selection: true  # false: execute the proposal directly (Table 4, last row)
 map_check: false        # ours (false: the paper's): raise the predicted static-collision and off-road risk to what the current frame's map shows of each predicted path

@@ -13,6 +13,7 @@ from rawmpc_lit.agents.rawmpc import (
     joined_proposals,
     proposer_proposals,
     random_proposals,
+    stop_proposal,
 )
 from rawmpc_lit.lit.proposer_module import ProposerModule
 from rawmpc_lit.lit.world_model_module import WorldModelModule
@@ -41,12 +42,20 @@ def _agent(
     replan_every: int,
     checks: list[PathCheck],
 ) -> PlanningAgent:
+    """The planning agent over ``proposals`` (``p["num_candidates"]`` of them), after which the
+    stop candidate comes with ``stop_candidate`` (ours)."""
+    candidates = p["num_candidates"]
+    if p["stop_candidate"]:
+        proposals, candidates = (
+            joined_proposals(proposals, stop_proposal(p["horizon"])),
+            candidates + 1,
+        )
     return PlanningAgent(
         world_model,
         proposals,
         p["event_weights"],
         p["horizon"],
-        p["num_candidates"],
+        candidates,
         p["action_selection"],
         replan_every,
         checks=checks,
@@ -60,7 +69,8 @@ def rawmpc_agent(run_dir: Path, replan_every: int = 1, seed: int = 0, **planner)
     run's planner config (e.g. ``action_selection=False``). With ``random_candidates`` K > 0
     (ours, not the paper's), K random smooth candidates join the N proposals, after them;
     ``proposal_temperature`` (ours; 1: the paper's) scales the prior's standard deviation the
-    proposals are drawn with."""
+    proposals are drawn with; ``stop_candidate`` (ours; false: the paper's) adds, last, one
+    that brakes to a standstill (``stop_proposal``)."""
     p, world_model, checks = _parts(run_dir, planner)
     proposer = ProposerModule.load_from_checkpoint(
         Path(run_dir) / "proposer.ckpt", world_model=world_model
@@ -83,7 +93,8 @@ def rawmpc_agent(run_dir: Path, replan_every: int = 1, seed: int = 0, **planner)
 def random_candidate_agent(
     run_dir: Path, replan_every: int = 1, seed: int = 0, **planner
 ) -> PlanningAgent:
-    """The same predictive control over random smooth candidates (no proposer)."""
+    """The same predictive control over random smooth candidates (no proposer), with the stop
+    candidate after them if ``stop_candidate``."""
     p, world_model, checks = _parts(run_dir, planner)
     return _agent(
         world_model,

@@ -116,6 +116,18 @@ def random_proposals(n: int, horizon: int, seed: int = 0) -> Proposals:
     return lambda obs: torch.from_numpy(sampler.sample(n, horizon, rng))[None]
 
 
+STOP_ACTION = (0.0, 0.0, 1.0)
+"""Steer straight, no throttle, full brake: the stop candidate's action at every step."""
+
+
+def stop_proposal(horizon: int) -> Proposals:
+    """One candidate that brakes fully to a standstill and stays there (``STOP_ACTION`` for
+    ``horizon`` steps; ours): beside sampled candidates, the selection always holds one that
+    stops where it stands, whatever the sampler proposes."""
+    stop = torch.tensor(STOP_ACTION, dtype=torch.float32).expand(1, 1, horizon, 3)
+    return lambda obs: stop.clone()
+
+
 def joined_proposals(*sources: Proposals) -> Proposals:
     """The candidates of every source, one after the other (the first source's come first)."""
     return lambda obs: torch.cat([source(obs) for source in sources], dim=1)
