@@ -16,9 +16,10 @@ def test_every_item_is_computed_once() -> None:
 
 
 def test_a_closed_run_ends_its_running_items_at_once() -> None:
+    before = set(multiprocessing.active_children())  # any that another test left running
     results = unordered(time.sleep, [0, 60, 60, 60], workers=2)
     assert next(results) is None  # sleep(0) ended; the workers now hold two sleeps of 60 s
-    workers = multiprocessing.active_children()
+    workers = set(multiprocessing.active_children()) - before
     assert len(workers) == 2
     start = time.perf_counter()
     results.close()
@@ -27,7 +28,8 @@ def test_a_closed_run_ends_its_running_items_at_once() -> None:
 
 
 def test_an_item_that_fails_stops_the_run_with_its_error() -> None:
+    before = set(multiprocessing.active_children())
     results = unordered(math.sqrt, [-1.0, *[4.0] * 6], workers=2)
     with pytest.raises(ValueError, match="math domain error"):
         list(results)
-    assert not multiprocessing.active_children()
+    assert set(multiprocessing.active_children()) <= before  # its workers are gone
