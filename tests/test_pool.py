@@ -5,6 +5,7 @@ import multiprocessing
 import time
 
 import pytest
+from helpers import PROC, alive
 
 from rawmpc_lit.eval.pool import unordered
 
@@ -15,6 +16,7 @@ def test_every_item_is_computed_once() -> None:
     ]
 
 
+@pytest.mark.skipif(not PROC.exists(), reason="reads processes from /proc")
 def test_a_closed_run_ends_its_running_items_at_once() -> None:
     before = set(multiprocessing.active_children())  # any that another test left running
     results = unordered(time.sleep, [0, 60, 60, 60], workers=2)
@@ -24,12 +26,16 @@ def test_a_closed_run_ends_its_running_items_at_once() -> None:
     start = time.perf_counter()
     results.close()
     assert time.perf_counter() - start < 20  # not the 60 s their sleeps would take
-    assert not any(worker.is_alive() for worker in workers)
+    # Read from /proc: ``is_alive`` may still say True of a worker that the executor's own
+    # thread has just reaped.
+    assert not [worker.pid for worker in workers if alive(worker.pid)]
 
 
+@pytest.mark.skipif(not PROC.exists(), reason="reads processes from /proc")
 def test_an_item_that_fails_stops_the_run_with_its_error() -> None:
     before = set(multiprocessing.active_children())
     results = unordered(math.sqrt, [-1.0, *[4.0] * 6], workers=2)
     with pytest.raises(ValueError, match="math domain error"):
         list(results)
-    assert set(multiprocessing.active_children()) <= before  # its workers are gone
+    started = set(multiprocessing.active_children()) - before
+    assert not [worker.pid for worker in started if alive(worker.pid)]  # its workers are gone
