@@ -187,6 +187,11 @@ def test_an_extract_holds_the_current_rows_of_the_runs_named_and_no_others(tmp_p
     assert logged == {("q/a/seed0", "new"), ("q/b/seed0", "h")}
     with pytest.raises(SystemExit):  # no run matches
         store_main(["extract", str(source.path), "--runs", "none/", "--into", str(into)])
+    assert len(ResultStore(into).frame()) == 3  # an existing store is kept as it was
+    new = tmp_path / "new.sqlite"
+    with pytest.raises(SystemExit):
+        store_main(["extract", str(source.path), "--runs", "none/", "--into", str(new)])
+    assert not new.exists()  # and none is left behind
 
 
 def test_table_has_a_row_per_config_of_an_agent(tmp_path) -> None:

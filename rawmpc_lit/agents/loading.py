@@ -46,10 +46,8 @@ def _agent(
     stop candidate comes with ``stop_candidate`` (ours)."""
     candidates = p["num_candidates"]
     if p["stop_candidate"]:
-        proposals, candidates = (
-            joined_proposals(proposals, stop_proposal(p["horizon"])),
-            candidates + 1,
-        )
+        proposals = joined_proposals(proposals, stop_proposal(p["horizon"]))
+        candidates += 1
     return PlanningAgent(
         world_model,
         proposals,

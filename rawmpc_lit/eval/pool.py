@@ -11,6 +11,7 @@ from __future__ import annotations
 import multiprocessing
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing.connection import wait as wait_for_exits
 from typing import Any, TypeVar
 
 Item = TypeVar("Item")
@@ -49,11 +50,13 @@ def _stop_now(executor: ProcessPoolExecutor) -> None:
     Python 3.14's ``ProcessPoolExecutor.terminate_workers`` does; 3.11 has no public way."""
     processes = list((executor._processes or {}).values())  # shutdown forgets them
     executor.shutdown(wait=False, cancel_futures=True)
+    # A worker's sentinel is ready once it has exited, whichever thread reaps it; ``is_alive``
+    # reads True for a worker the executor's manager thread has just reaped, whose pid may
+    # then name another process. A worker whose sentinel is not ready still holds its pid.
     for process in processes:
-        if process.is_alive():
+        if not wait_for_exits([process.sentinel], 0):
             process.terminate()
     for process in processes:
-        process.join(EXIT_GRACE_S)
-        if process.is_alive():
+        if not wait_for_exits([process.sentinel], EXIT_GRACE_S):
             process.kill()
-            process.join()
+        process.join()

@@ -243,6 +243,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"no results store at {', '.join(missing)}")
     if any(path.resolve() == args.into.resolve() for path in args.stores):
         parser.error(f"--into {args.into} is also one of the stores to read")
+    created = not args.into.exists()
     into = ResultStore(args.into)
     for path in args.stores:
         source = ResultStore(path)
@@ -252,6 +253,8 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 added = source.extract(into, args.runs)
             except ValueError as error:
+                if created:  # leave no empty store behind
+                    args.into.unlink()
                 parser.error(str(error))
         print(f"{path}: {added} rows added to {args.into}")
     return 0
