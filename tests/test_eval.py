@@ -256,6 +256,29 @@ def test_how_routes_ended_columns_are_shares_of_routes(tmp_path, column, metric)
     assert interval == pytest.approx((100 * low, 100 * high))
 
 
+def test_collision_kinds_are_shares_of_routes_that_add_up_to_the_collisions(tmp_path) -> None:
+    store = ResultStore(tmp_path / "r.sqlite")
+    kinds = ((1.0, 0.0), (0.0, 1.0), (0.0, 0.0), (0.0, 0.0))  # (static, vehicle) per route
+    for seed, (static, vehicle) in enumerate(kinds):
+        key = RouteKey("run", "rawmpc", "aaaaaaaaaa11", "highway", seed)
+        store.add(
+            key,
+            {
+                "driving_score": 50.0,
+                "collision": max(static, vehicle),
+                "infractions/collision_static": static,
+                "infractions/collision_vehicle": vehicle,
+            },
+        )
+    summary = table.summarize(store.frame()).iloc[0]
+    assert summary["StaticCollision/mean"] == summary["VehicleCollision/mean"] == 25.0
+    assert summary["Collision/mean"] == 50.0
+    low, high = wilson(1, 4)
+    interval = (summary["StaticCollision/low"], summary["StaticCollision/high"])
+    assert interval == pytest.approx((100 * low, 100 * high))
+    assert {"StaticCollision", "VehicleCollision"} <= table.LOWER_IS_BETTER
+
+
 def test_collisions_per_km_divide_the_collided_routes_by_the_distance_driven(tmp_path) -> None:
     store = ResultStore(tmp_path / "r.sqlite")
     for seed, (hit, metres) in enumerate(((1.0, 200.0), (0.0, 300.0), (0.0, 0.0))):

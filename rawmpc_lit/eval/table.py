@@ -31,6 +31,8 @@ COLUMNS: dict[str, tuple[str, float, tuple[float, float]]] = {
     "Comfortness": ("comfortness", 1.0, PERCENT),
     "RC": ("route_completion", 1.0, PERCENT),
     "Collision": ("collision", 100.0, PERCENT),
+    "StaticCollision": ("infractions/collision_static", 100.0, PERCENT),
+    "VehicleCollision": ("infractions/collision_vehicle", 100.0, PERCENT),
     "OffRoad": ("ended_off_road", 100.0, PERCENT),
     "Stuck": ("ended_stuck", 100.0, PERCENT),
     "PDMS": ("pdms", 100.0, PERCENT),
@@ -43,7 +45,10 @@ COLUMNS: dict[str, tuple[str, float, tuple[float, float]]] = {
 """Table columns that are a mean over items (routes, PDMS states): the store's metric, the
 scale it is shown at (PDMS and its sub-scores in percent, as the paper prints them) and the
 bounds its interval is clipped to. ``Collision`` is the share of routes with any collision,
-``OffRoad`` and ``Stuck`` the shares that ended off the road and stuck (stopped too long)."""
+``StaticCollision`` and ``VehicleCollision`` the shares whose collision was with an obstacle or a
+vehicle standing still, and with a moving vehicle (a route ends at its first collision, so the
+two add up to ``Collision``), ``OffRoad`` and ``Stuck`` the shares that ended off the road and
+stuck (stopped too long)."""
 
 RATES: dict[str, tuple[str, str, float]] = {
     "CollisionPerKm": ("collision", "progress_m", 1000.0),
@@ -53,10 +58,12 @@ exposure metric and the scale. ``CollisionPerKm`` counts the routes with a colli
 route driven (the routes' progress summed): where ``Collision`` falls when routes end early, off
 the road or stuck, this does not. Garwood's exact Poisson interval."""
 
-SHARES = ("SR", "Collision", "OffRoad", "Stuck")
+SHARES = ("SR", "Collision", "StaticCollision", "VehicleCollision", "OffRoad", "Stuck")
 """Columns that are a share of routes (0/1 per route)."""
 
-LOWER_IS_BETTER = frozenset({"Collision", "OffRoad", "Stuck", "CollisionPerKm"})
+LOWER_IS_BETTER = frozenset(
+    {"Collision", "StaticCollision", "VehicleCollision", "OffRoad", "Stuck", "CollisionPerKm"}
+)
 """Columns where a smaller value is the better one (every other column: larger)."""
 
 CONFIG_DIGITS = 8
