@@ -19,7 +19,13 @@ def trace(env_cls, seed: int, steps: int) -> list[np.ndarray]:
         states.append(
             np.array(
                 [
-                    [*v.position, v.heading, v.speed, getattr(v, "target_speed", 0.0)]
+                    [
+                        *v.position,
+                        v.heading,
+                        v.speed,
+                        getattr(v, "target_speed", 0.0),
+                        getattr(v, "is_yielding", False),
+                    ]
                     for v in env.road.vehicles
                 ]
             )
@@ -33,6 +39,7 @@ def test_same_trajectories_as_highway_env() -> None:
     assert isinstance(IntersectionScenario().road, FastRegulatedRoad)
     assert not isinstance(ReferenceIntersection().road, FastRegulatedRoad)
     assert isinstance(ReferenceIntersection().road, RegulatedRoad)
+    yielded = False
     for seed in (0, 1, 2):
         fast, reference = (
             trace(IntersectionScenario, seed, 25),
@@ -40,14 +47,6 @@ def test_same_trajectories_as_highway_env() -> None:
         )
         assert len(fast) == len(reference)
         for a, b in zip(fast, reference, strict=True):
-            np.testing.assert_array_equal(a, b)
-
-
-def test_some_vehicle_yields_in_the_traced_runs() -> None:
-    yielded = []
-    env = IntersectionScenario()
-    env.reset(seed=1)
-    for _ in range(25):
-        env.step(np.zeros(3))
-        yielded += [getattr(v, "is_yielding", False) for v in env.road.vehicles]
-    assert any(yielded)  # the equivalence above is exercised on real yield decisions
+            np.testing.assert_array_equal(a, b)  # yield decisions (the last column) included
+        yielded |= any(state[:, -1].any() for state in fast)
+    assert yielded  # the equivalence is exercised on real yield decisions

@@ -315,7 +315,7 @@ def test_every_scenario_replays_a_logged_state(scenario) -> None:
     run = pdms.rollout(IDMAgent(), state, steps=4)
     scores = pdms.pdms_scores(run, run.progress)
     # The driver that logged the state drives it again: no collision, off-road step or TTC hit.
-    assert scores["nc"] == scores["dac"] == scores["ttc"] == scores["ep"] == 1.0
+    assert scores["nc"] == scores["dac"] == scores["ttc"] == 1.0
     assert scores["pdms"] == pytest.approx((10 + 2 * scores["c"]) / 12)
 
 

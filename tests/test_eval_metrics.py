@@ -65,7 +65,7 @@ def test_penalty_constants() -> None:
 
 def test_vehicle_and_static_collision_penalty_and_ds() -> None:
     penalty = infraction_penalty({"collision_vehicle": 1, "collision_static": 1})
-    assert penalty == pytest.approx(0.6 * 0.65) == pytest.approx(0.39)
+    assert penalty == pytest.approx(0.6 * 0.65)  # 0.39
     assert driving_score(80.0, penalty) == pytest.approx(80.0 * 0.39)
     summary = route_metrics(80.0, {"collision_vehicle": 1, "collision_static": 1})
     assert summary["driving_score"] == pytest.approx(31.2)

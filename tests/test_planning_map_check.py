@@ -163,7 +163,7 @@ def test_the_checked_predictor_only_raises_the_two_static_events() -> None:
     torch.testing.assert_close(raised.events[..., others], plain.events[..., others])
     torch.testing.assert_close(raised.displacement, plain.displacement)
     near = plain.displacement.abs().amax(-1) < 20.0  # the predicted centre lies in view
-    assert (raised.events[..., OFF_ROAD][near] == 1.0).all()
+    assert near.any() and (raised.events[..., OFF_ROAD][near] == 1.0).all()
     assert checked.model is model and checked.goal(history).shape == (2, 2)
     checked.masks = True
     assert inner.masks

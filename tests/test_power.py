@@ -21,8 +21,9 @@ def test_the_simulated_bound_is_the_reports_floored_interval() -> None:
 
 def test_power_is_small_without_a_gap_and_full_with_a_wide_one() -> None:
     # A 95% two-sided interval lies below 0 by chance at most 2.5% of the time where the rows are
-    # alike; over 2000 draws the share's standard error is 0.0035, so 0.05 is far beyond it.
-    assert power.power(0.05, 0.05, seeds=4, routes=60, draws=2000) < 0.05
+    # alike (the floor only widens it); over 2000 draws the share's standard error is at most
+    # 0.0035, so a share above 0.025 + 3 x 0.0035 says the interval is too narrow.
+    assert power.power(0.05, 0.05, seeds=4, routes=60, draws=2000) < 0.025 + 3 * 0.0035
     assert power.power(0.0, 0.5, seeds=4, routes=60, draws=200) == 1.0
     # More routes per seed find a given gap more often.
     few, many = (power.power(0.01, 0.03, 6, n, draws=2000) for n in (60, 480))

@@ -37,10 +37,10 @@ def check_windows(buffer: ReplayBuffer, length: int, samples: int = 400) -> None
 
 def test_windows_never_cross_episodes() -> None:
     buffer = ReplayBuffer(capacity=500)
-    rng = np.random.default_rng(1)
-    for episode_id in range(30):
-        buffer.add(episode_id, frames(episode_id, 0, int(rng.integers(2, 20))))
-    assert len(buffer) <= 500
+    lengths = np.random.default_rng(1).integers(2, 20, size=30)
+    for episode_id, length in enumerate(lengths):
+        buffer.add(episode_id, frames(episode_id, 0, int(length)))
+    assert len(buffer) == lengths.sum() < 500  # every frame kept: the ring has not wrapped
     check_windows(buffer, length=8)
 
 

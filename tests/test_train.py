@@ -313,13 +313,29 @@ def test_a_change_of_a_stages_code_retrains_it_and_the_stages_after_it(
     def dirs() -> dict[str, Path]:
         return {name: d for name, _, d in train.stage_dirs(smoke_cfg(tmp_path / "run"))}
 
+    def edit(module: str) -> dict[str, Path]:
+        """The stage keys once ``module``'s code has changed."""
+        monkeypatch.setattr(
+            train,
+            "code_fingerprint",
+            lambda modules: real(modules) + (f"+an edit of {module}" if module in modules else ""),
+        )
+        return dirs()
+
     base = dirs()
     real = train.code_fingerprint
-    monkeypatch.setattr(
-        train, "code_fingerprint", lambda modules: real(modules) + "+an edit of train.py"
-    )
-    edited = dirs()
+    edited = edit("rawmpc_lit.train")  # read by every stage
     assert all(edited[stage] != base[stage] for stage in base), (edited, base)
+    first = edit("rawmpc_lit.stages.world_model")  # the first stage: the others follow it
+    assert all(first[stage] != base[stage] for stage in base), (first, base)
+    middle = edit("rawmpc_lit.stages.labels")
+    assert middle["world_model_stage"] == base["world_model_stage"]
+    assert middle["labels_stage"] != base["labels_stage"]
+    assert middle["proposer_stage"] != base["proposer_stage"]
+    last = edit("rawmpc_lit.stages.proposer")
+    assert last["world_model_stage"] == base["world_model_stage"]
+    assert last["labels_stage"] == base["labels_stage"]
+    assert last["proposer_stage"] != base["proposer_stage"]
 
 
 def test_extra_scenarios_are_seen_through_the_envs_sensor_and_weather(tmp_path) -> None:
