@@ -313,6 +313,8 @@ def test_a_change_of_a_stages_code_retrains_it_and_the_stages_after_it(
     def dirs() -> dict[str, Path]:
         return {name: d for name, _, d in train.stage_dirs(smoke_cfg(tmp_path / "run"))}
 
+    real = train.code_fingerprint
+
     def edit(module: str) -> dict[str, Path]:
         """The stage keys once ``module``'s code has changed."""
         monkeypatch.setattr(
@@ -323,7 +325,6 @@ def test_a_change_of_a_stages_code_retrains_it_and_the_stages_after_it(
         return dirs()
 
     base = dirs()
-    real = train.code_fingerprint
     edited = edit("rawmpc_lit.train")  # read by every stage
     assert all(edited[stage] != base[stage] for stage in base), (edited, base)
     first = edit("rawmpc_lit.stages.world_model")  # the first stage: the others follow it
