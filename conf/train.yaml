@@ -36,6 +36,8 @@ train:
   extra_scenarios: []   # conf/env names whose routes the collection mixes in beside env's (env i of the batch drives scenario i mod 1+len), seen through env's sensor and weather
   lr: 1.0e-4
   lr_min: 1.0e-5
+  val_share: 0.0        # ours (0: the paper's): chance that an episode is held out of training; the world model is scored on its windows after every epoch (val/* in the logs)
+  val_batches: 10       # batches of held-out windows per validation (with val_share > 0)
   event_balance: true   # L_event's positives weighed by negatives / positives (false: the paper's plain BCE)
   max_event_pos_weight: 100.0   # the cap of that weight
 

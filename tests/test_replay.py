@@ -185,6 +185,10 @@ def test_a_branch_is_stored_as_its_own_episode_after_the_history_it_starts_from(
     markers = windows["ego"][..., 0].numpy()
     crossing = (markers >= 10).any(axis=1) & np.isin(markers, [0, 1, 1.5]).any(axis=1)
     assert not crossing.any() and (markers >= 10).any()
+    # Holding out the second episode of the env holds out the branch from it too.
+    held = ReplayBuffer(20, shape)
+    add_rollout(held, rollout, np.array([0]), 1, False, 3, held_out=lambda env, k: k == 1)
+    np.testing.assert_array_equal(held.episode[:n][held.held_out[:n]], [1, 1, 1, 1, 2, 2])
 
 
 def _assert_same(loaded: ReplayBuffer, buffer: ReplayBuffer) -> None:
@@ -231,3 +235,44 @@ def test_a_buffer_saved_with_every_slot_still_loads(tmp_path) -> None:
     path = tmp_path / "old.npz"
     save_every_slot(buffer, path)
     _assert_same(ReplayBuffer.load(path), buffer)
+
+
+def test_held_out_episodes_are_sampled_only_for_validation(tmp_path) -> None:
+    buffer = ReplayBuffer(capacity=200)
+    for episode_id in range(12):
+        buffer.add(episode_id, frames(episode_id, 0, 9), held_out=episode_id % 3 == 0)
+    rng = np.random.default_rng(0)
+    trained = buffer.sample(300, 6, rng, padded_history=3)["ego"][..., 0].numpy()
+    scored = buffer.sample(300, 6, rng, padded_history=3, held_out=True)["ego"][..., 0].numpy()
+    assert set(np.unique(trained)) == {1, 2, 4, 5, 7, 8, 10, 11}
+    assert set(np.unique(scored)) == {0, 3, 6, 9}
+    assert buffer.window_count(6, 3) + buffer.window_count(6, 3, held_out=True) == 12 * 8
+    buffer.save(tmp_path / "buffer.npz")
+    loaded = ReplayBuffer.load(tmp_path / "buffer.npz")
+    np.testing.assert_array_equal(loaded.held_out, buffer.held_out)
+    only_held_out = ReplayBuffer(capacity=20)
+    only_held_out.add(0, frames(0, 0, 9), held_out=True)
+    with pytest.raises(ValueError, match="no window of 6 frames in the buffer's training"):
+        only_held_out.sample(2, 6, rng)
+
+
+def test_a_buffer_saved_before_episodes_could_be_held_out_holds_none_out(tmp_path) -> None:
+    buffer = ReplayBuffer(capacity=50)
+    buffer.add(0, frames(0, 0, 9))
+    arrays = {k: getattr(buffer, k) for k in ReplayBuffer._ARRAYS if k != "held_out"}
+    np.savez(tmp_path / "old.npz", meta=np.array([9, 9, 50]), last=buffer.last_steps(), **arrays)
+    loaded = ReplayBuffer.load(tmp_path / "old.npz")
+    assert not loaded.held_out.any() and loaded.window_count(6) == buffer.window_count(6) == 4
+
+
+def test_episodes_are_held_out_at_the_share_asked_for_and_again_on_a_rerun() -> None:
+    from rawmpc_lit.lit.interaction_data import held_out_episodes
+
+    pairs = [(env, k) for env in range(4) for k in range(500)]
+    draws = np.array([held_out_episodes(0.2, 7, 30)(env, k) for env, k in pairs])
+    # 2000 episodes: a standard error of 0.009 on the share; 4 of them either side.
+    assert abs(draws.mean() - 0.2) < 4 * np.sqrt(0.2 * 0.8 / len(pairs))
+    assert (draws == [held_out_episodes(0.2, 7, 30)(env, k) for env, k in pairs]).all()
+    other = np.array([held_out_episodes(0.2, 7, 31)(env, k) for env, k in pairs])
+    assert (draws != other).any()  # another collection, other episodes
+    assert not any(held_out_episodes(0.0, 7, 30)(env, k) for env, k in pairs)

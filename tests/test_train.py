@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 from helpers import edit_env_file, kill_when
@@ -260,6 +261,8 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
     assert dirs("agent=rawmpc_nowarmup")["world_model_stage"] != base["world_model_stage"]
     assert dirs("seed=1")["world_model_stage"] != base["world_model_stage"]
     assert dirs("train.event_balance=false")["world_model_stage"] != base["world_model_stage"]
+    held_out = dirs("train.val_share=0.1")  # fewer episodes train the world model
+    assert held_out["world_model_stage"] != base["world_model_stage"]
     plain_raster = dirs("env.config.observation.velocity_channels=false")
     assert plain_raster["world_model_stage"] != base["world_model_stage"]
     mixed = dirs("train.extra_scenarios=[construction_zone]")
@@ -457,3 +460,23 @@ def test_counterfactual_branches_come_out_of_the_online_budget(tmp_path) -> None
     while data.collected["online"] < data.online_budget:  # what is left, then nothing more
         data.collect_online(policy)
     assert data.collect_online(policy) is None
+
+
+def test_held_out_episodes_score_the_world_model_and_never_train_it(tmp_path) -> None:
+    from rawmpc_lit.stages.world_model import train_world_model
+
+    cfg = smoke_cfg(tmp_path / "run", "train.val_share=0.5", "train.val_batches=2")
+    data = data_module(cfg)
+    data.show_progress = False
+    (tmp_path / "run").mkdir()
+    train_world_model(cfg, tmp_path / "run", data)
+    held_out = data.buffer.held_out[: len(data.buffer)]
+    assert 0 < held_out.mean() < 1
+    seen = data.train_dataloader().dataset
+    slots = np.concatenate([batch["slot"].numpy().ravel() for batch in seen])
+    assert not data.buffer.held_out[slots].any()
+    (curves,) = (tmp_path / "run").rglob("metrics.csv")
+    scored = pd.read_csv(curves)["val/loss_total"].dropna()
+    assert len(scored) == cfg.train.epochs and np.isfinite(scored).all()  # after every epoch
+    with pytest.raises(ValueError, match="val_share must be in"):
+        data_module(smoke_cfg(tmp_path / "run", "train.val_share=1.0"))

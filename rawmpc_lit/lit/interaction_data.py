@@ -6,7 +6,9 @@ before every training epoch, with the current world model through the parallel c
 collection starts fresh episodes (the envs are reset), so no episode spans two collections. Each
 epoch runs a fixed number of optimisation steps on padded windows sampled from the buffer: one
 anchored on every frame with a next one, its history padded at the episode's start as the agent's
-is, its future past the episode's end masked (``ReplayBuffer.sample``).
+is, its future past the episode's end masked (``ReplayBuffer.sample``). With ``val_share`` (ours;
+0, the paper's, by default) each episode is held out of training with that probability and the
+world model is scored on its windows after every epoch (``val/*`` in the logs).
 """
 
 from __future__ import annotations
@@ -42,9 +44,13 @@ def add_rollout(
     next_id: int,
     warmup: bool,
     history: int,
+    held_out: Callable[[int, int], bool] | None = None,
 ) -> int:
     """Store a collector rollout as episode pieces; ``episode_ids`` (per env, updated in place)
-    continue across calls. Returns the next unused episode id.
+    continue across calls. Returns the next unused episode id. ``held_out(env, ordinal)``: whether
+    the ``ordinal``-th episode of ``env`` in this rollout (0: the one it begins with) is held out
+    (``ReplayBuffer.add``); a branch goes with the episode it branches from, whose frames it
+    copies. None: no episode is.
 
     The rollout's ``events[t]`` happened on the way into the next frame, so they are stored with
     it; an episode's final frame comes from ``rollout.final_obs``. Each counterfactual branch is
@@ -52,11 +58,14 @@ def add_rollout(
     copied from the rollout, then the branch.
     """
     steps, envs = rollout.actions.shape[:2]
+    held_out = held_out or (lambda env, ordinal: False)
     for branch in rollout.branches:
-        buffer.add(next_id, branch_frames(rollout, branch, history), warmup=warmup)
+        ordinal = sum(e == branch.env and step < branch.t for step, e in rollout.final_obs)
+        frames = branch_frames(rollout, branch, history)
+        buffer.add(next_id, frames, warmup=warmup, held_out=held_out(branch.env, ordinal))
         next_id += 1
     for env in range(envs):
-        start = 0
+        start = ordinal = 0
         for t in range(steps + 1):
             ended = (t - 1, env) in rollout.final_obs
             if t < steps and not ended:
@@ -73,12 +82,27 @@ def add_rollout(
                     [frames["events"], rollout.events[t - 1, env][None]]
                 )
             if len(frames["bev"]):
-                buffer.add(int(episode_ids[env]), frames, warmup=warmup)
+                episode = int(episode_ids[env])
+                buffer.add(episode, frames, warmup=warmup, held_out=held_out(env, ordinal))
             if ended:
                 episode_ids[env] = next_id
                 next_id += 1
+                ordinal += 1
             start = t
     return next_id
+
+
+def held_out_episodes(share: float, seed: int, collection: int) -> Callable[[int, int], bool]:
+    """``add_rollout``'s ``held_out`` for one collection: each episode with probability
+    ``share``, drawn by a generator seeded with (``seed``, ``collection``, env, ordinal), so that a
+    rerun holds out the same episodes."""
+
+    def held_out(env: int, ordinal: int) -> bool:
+        if share <= 0:
+            return False
+        return np.random.default_rng([seed, collection, env, ordinal]).random() < share
+
+    return held_out
 
 
 def _piece(rollout: Rollout, env: int, start: int, stop: int) -> dict[str, np.ndarray]:
@@ -111,7 +135,8 @@ def branch_frames(rollout: Rollout, branch: Branch, history: int) -> dict[str, n
 class WindowStream(IterableDataset):
     """``steps`` batches of windows, each drawn from the buffer when it is asked for (so that
     frames collected after the loader was built are sampled too). ``padded_history``: see
-    ``ReplayBuffer.sample``."""
+    ``ReplayBuffer.sample``. ``held_out``: windows of the held-out episodes; none while the buffer
+    holds none of them (a validation stream), where a training stream without windows raises."""
 
     def __init__(
         self,
@@ -122,18 +147,29 @@ class WindowStream(IterableDataset):
         seed: int,
         warmup_only: bool = False,
         padded_history: int | None = None,
+        held_out: bool = False,
     ) -> None:
         self.buffer, self.batch, self.length, self.steps = buffer, batch, length, steps
         self.rng = np.random.default_rng(seed)
         self.warmup_only, self.padded_history = warmup_only, padded_history
+        self.held_out = held_out
 
     def __len__(self) -> int:
         return self.steps
 
     def __iter__(self) -> Iterator[dict[str, torch.Tensor]]:
+        if self.held_out and not self.buffer.window_count(
+            self.length, self.padded_history, held_out=True
+        ):
+            return
         for _ in range(self.steps):
             yield self.buffer.sample(
-                self.batch, self.length, self.rng, self.warmup_only, self.padded_history
+                self.batch,
+                self.length,
+                self.rng,
+                self.warmup_only,
+                self.padded_history,
+                self.held_out,
             )
 
 
@@ -156,6 +192,8 @@ class InteractionDataModule(L.LightningDataModule):
         progress: bool = True,
         extra_scenarios: Sequence[Scenario] = (),
         branch_rate: float = 0.0,
+        val_share: float = 0.0,
+        val_batches: int = 10,
     ) -> None:
         """``num_envs`` envs collect in lock-step, stepped by at most ``num_workers`` processes
         (``worker_layout``: the processes never change the data). ``extra_scenarios``:
@@ -163,12 +201,16 @@ class InteractionDataModule(L.LightningDataModule):
         ``env_id``'s (``ParallelCollector``). ``branch_rate``: the expected counterfactual
         branch frames per online frame of the batch that the policy asks for (its
         ``branch_probability``); they come out of the budget, so an online collection runs the
-        batch for ``1 / (1 + branch_rate)`` of its frames."""
+        batch for ``1 / (1 + branch_rate)`` of its frames. ``val_share``: the chance that an episode
+        is held out of training (``held_out_episodes``); ``val_batches`` batches of its windows
+        score the model after each epoch."""
         super().__init__()
         if not 0.0 <= warmup_ratio < 1.0:
             raise ValueError(f"warmup_ratio must be in [0, 1), got {warmup_ratio}")
         if not 0.0 <= branch_rate <= 1.0:
             raise ValueError(f"branch_rate must be in [0, 1], got {branch_rate}")
+        if not 0.0 <= val_share < 1.0:
+            raise ValueError(f"val_share must be in [0, 1), got {val_share}")
         if budget < 1 or epochs < 1:
             raise ValueError("budget and epochs must be >= 1")
         self.env_id, self.env_config = env_id, dict(env_config)
@@ -177,6 +219,7 @@ class InteractionDataModule(L.LightningDataModule):
         self.steps_per_epoch, self.batch_size = steps_per_epoch, batch_size
         self.num_workers, self.envs_per_worker = worker_layout(num_envs, num_workers)
         self.seed, self.show_progress, self.branch_rate = seed, progress, branch_rate
+        self.val_share, self.val_batches = val_share, val_batches
         self.extra_scenarios = [(name, dict(config)) for name, config in extra_scenarios]
         self.buffer = ReplayBuffer(
             capacity, RasterSpec.from_config(self.env_config.get("observation", {})).shape
@@ -207,12 +250,13 @@ class InteractionDataModule(L.LightningDataModule):
     def _collect(self, policy: Policy, frames: int, warmup: bool, expert: bool) -> Rollout | None:
         if frames <= 0:
             return None
+        collection = self._next_id
         collector = ParallelCollector(
             self.env_id,
             self.env_config,
             self.num_workers,
             self.envs_per_worker,
-            seed=self.seed + self._next_id,
+            seed=self.seed + collection,
             extra_scenarios=self.extra_scenarios,
             overrides={"expert_in_info": expert},
         )
@@ -231,7 +275,13 @@ class InteractionDataModule(L.LightningDataModule):
                 self._next_id += collector.num_envs
             rollout = collector.collect(policy, steps, progress=self.show_progress)
         self._next_id = add_rollout(
-            self.buffer, rollout, self._episode_ids, self._next_id, warmup, self.history
+            self.buffer,
+            rollout,
+            self._episode_ids,
+            self._next_id,
+            warmup,
+            self.history,
+            held_out_episodes(self.val_share, self.seed, collection),
         )
         # A new collector starts new episodes: the next call must not continue these ones.
         self._episode_ids = self._next_id + np.arange(len(self._episode_ids))
@@ -256,13 +306,21 @@ class InteractionDataModule(L.LightningDataModule):
 
     # -- Lightning -------------------------------------------------------------------------
     def train_dataloader(self) -> DataLoader:
+        return self._windows(self.steps_per_epoch, self.seed, held_out=False)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._windows(self.val_batches, self.seed + 1, held_out=True)
+
+    def _windows(self, steps: int, seed: int, held_out: bool) -> DataLoader:
+        """``steps`` batches of padded windows, of the held-out episodes or of the others."""
         stream = WindowStream(
             self.buffer,
             self.batch_size,
             self.window,
-            self.steps_per_epoch,
-            self.seed,
+            steps,
+            seed,
             padded_history=self.history,
+            held_out=held_out,
         )
         return DataLoader(stream, batch_size=None)
 

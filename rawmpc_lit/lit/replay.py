@@ -14,6 +14,10 @@ frame past its end; ``mask`` marks the frames at their own place, and losses lea
 future out. A collision ends an episode, and most do early: without padding, an episode shorter
 than a window gives no window at all, and in a longer one the collision is a target only at the
 last step of the horizon.
+
+Episodes may be held out (``add(..., held_out=True)``): their windows are sampled only when asked
+for (``held_out=True``, the world model's validation); every other sample leaves them out. A
+window never crosses an episode, so none mixes the two.
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ class ReplayBuffer:
         self.episode = np.full(capacity, -1, dtype=np.int64)
         self.step = np.full(capacity, -1, dtype=np.int64)
         self.warmup = np.zeros(capacity, dtype=bool)
+        self.held_out = np.zeros(capacity, dtype=bool)
         self._next = 0
         self._size = 0
         self._last_step: dict[int, int] = {}
@@ -59,7 +64,7 @@ class ReplayBuffer:
     def __len__(self) -> int:
         return self._size
 
-    _ARRAYS = ("bev", "seg", "ego", "events", "actions", "episode", "step", "warmup")
+    _ARRAYS = ("bev", "seg", "ego", "events", "actions", "episode", "step", "warmup", "held_out")
 
     def last_steps(self) -> np.ndarray:
         """``(episodes, 2)``: each episode's id and the step of its last frame added so far."""
@@ -89,25 +94,35 @@ class ReplayBuffer:
     @classmethod
     def load(cls, path: Path) -> ReplayBuffer:
         """A buffer as ``save`` wrote it (or as it was written before saves kept only the filled
-        slots: every slot, and ``meta`` without the capacity)."""
+        slots: every slot, and ``meta`` without the capacity; or before episodes could be held
+        out: none is)."""
         with np.load(path) as data:
             meta = [int(v) for v in data["meta"]]
             capacity = meta[2] if len(meta) > 2 else len(data["bev"])
             buffer = cls(capacity, data["bev"].shape[1:], data["ego"].shape[1])
             for key in cls._ARRAYS:
+                if key not in data:  # held_out, in a buffer saved before it was kept
+                    continue
                 stored = data[key]
                 getattr(buffer, key)[: len(stored)] = stored
             buffer._next, buffer._size = meta[:2]
             buffer._last_step = {int(e): int(s) for e, s in data["last"]}
         return buffer
 
-    def add(self, episode_id: int, frames: Mapping[str, np.ndarray], warmup: bool = False) -> None:
+    def add(
+        self,
+        episode_id: int,
+        frames: Mapping[str, np.ndarray],
+        warmup: bool = False,
+        held_out: bool = False,
+    ) -> None:
         """Append consecutive frames of one episode.
 
         ``frames``: ``bev`` ``(T, C, H, W)``, ``seg`` ``(T, H, W)``, ``ego`` ``(T, 7)``, ``events``
         ``(T, alpha)`` and ``actions`` ``(T, 3)`` (the action taken from each frame; the last may
         be anything when the episode ends there). Warm-up clips (logged by the IDM/MOBIL driver)
-        are stored with all-zero event targets, as in the paper (Sec. 3.2.1).
+        are stored with all-zero event targets, as in the paper (Sec. 3.2.1). ``held_out``: the
+        episode's windows are for validation only (give every piece of an episode the same).
         """
         count = len(frames["bev"])
         for key in ("seg", "ego", "events", "actions"):
@@ -123,6 +138,7 @@ class ReplayBuffer:
         self.episode[slots] = episode_id
         self.step[slots] = first_step + np.arange(count)
         self.warmup[slots] = warmup
+        self.held_out[slots] = held_out
         self._last_step[episode_id] = first_step + count - 1
         self._next = int((self._next + count) % self.capacity)
         self._size = min(self._size + count, self.capacity)
@@ -143,10 +159,10 @@ class ReplayBuffer:
         return slots, np.cumprod(follows & stored, axis=1).sum(axis=1)
 
     def _anchors(
-        self, length: int, lead: int, warmup_only: bool
+        self, length: int, lead: int, warmup_only: bool, held_out: bool
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Slots that anchor a window (at position ``lead - 1``) and the frames of their episode
-        before and after them that it may use."""
+        before and after them that it may use, in held-out episodes or in the others."""
         slots, after = self._reach(length - lead, 1)
         before = self._reach(lead - 1, -1)[1]
         keep = after >= (length - 1 if lead == 1 else min(1, length - lead))
@@ -154,12 +170,21 @@ class ReplayBuffer:
         keep &= (before >= lead - 1) | (self.step[(slots - before) % self.capacity] == 0)
         if warmup_only:
             keep &= self.warmup[slots]
+        keep &= self.held_out[slots] == held_out
         return slots[keep], before[keep], after[keep]
 
-    def valid_starts(self, length: int, warmup_only: bool = False) -> np.ndarray:
+    def window_count(
+        self, length: int, padded_history: int | None = None, held_out: bool = False
+    ) -> int:
+        """How many windows ``sample`` draws from (with these arguments)."""
+        return len(self._anchors(length, padded_history or 1, False, held_out)[0])
+
+    def valid_starts(
+        self, length: int, warmup_only: bool = False, held_out: bool = False
+    ) -> np.ndarray:
         """Slots where a window of ``length`` frames of one episode, in order, begins (only in
-        warm-up clips, if asked)."""
-        return self._anchors(length, 1, warmup_only)[0]
+        warm-up clips, if asked; in held-out episodes if ``held_out``, else in the others)."""
+        return self._anchors(length, 1, warmup_only, held_out)[0]
 
     def sample(
         self,
@@ -168,18 +193,23 @@ class ReplayBuffer:
         rng: np.random.Generator,
         warmup_only: bool = False,
         padded_history: int | None = None,
+        held_out: bool = False,
     ) -> dict[str, torch.Tensor]:
         """``batch`` windows of ``length`` frames, uniformly over the valid ones, with their
         ``mask`` ``(batch, length)`` and the ``slot`` of each frame ``(batch, length)``.
         ``padded_history``: padded windows with this many history frames, anchored on every frame
         that has a next one (every frame when the window is history only); otherwise only windows
-        of consecutive frames."""
+        of consecutive frames. ``held_out``: windows of the held-out episodes, not the others."""
         lead = 1 if padded_history is None else padded_history
         if not 1 <= lead <= length:
             raise ValueError(f"padded_history must be in [1, {length}], got {padded_history}")
-        anchors, before, after = self._anchors(length, lead, warmup_only)
+        anchors, before, after = self._anchors(length, lead, warmup_only, held_out)
         if not len(anchors):
-            raise ValueError(f"no window of {length} frames in the buffer ({self._size} frames)")
+            kind = "held-out" if held_out else "training"
+            raise ValueError(
+                f"no window of {length} frames in the buffer's {kind} episodes "
+                f"({self._size} frames)"
+            )
         chosen = rng.choice(len(anchors), size=batch, replace=len(anchors) < batch)
         offsets, mask, acting = clamped_offsets(before[chosen], after[chosen], lead, length)
         window = (anchors[chosen, None] + offsets) % self.capacity

@@ -42,6 +42,8 @@ def data_module(cfg: DictConfig) -> InteractionDataModule:
         seed=cfg.seed,
         extra_scenarios=extra_scenarios(cfg),
         branch_rate=t.branch_rate,
+        val_share=t.val_share,
+        val_batches=t.val_batches,
     )
 
 
@@ -102,6 +104,7 @@ def train_world_model(
         **OmegaConf.to_container(cfg.trainer, resolve=True),
         max_epochs=cfg.train.epochs,
         limit_train_batches=cfg.train.steps_per_epoch,
+        limit_val_batches=cfg.train.val_batches if cfg.train.val_share > 0 else 0,
         default_root_dir=str(run_dir),
         logger=make_logger(cfg, run_dir, "world_model"),
         callbacks=[collection, ModelCheckpoint(dirpath=run_dir / "checkpoints", save_last=True)],
