@@ -44,9 +44,8 @@ def test_fit_logs_metrics_and_checkpoint_reloads(tmp_path) -> None:
     torch.manual_seed(0)
     windows = crash_windows()
     module = WorldModelModule(dataclasses.asdict(preset("smoke")), lr=1e-3, max_steps=4)
-    trainer, checkpoint = fit(
-        module, windows, tmp_path, max_steps=4, limit_val_batches=1, val_check_interval=2
-    )
+    # Every window validates: the collision, the one event, is in the episode's last ones.
+    trainer, checkpoint = fit(module, windows, tmp_path, max_steps=4, val_check_interval=2)
     logged = trainer.callback_metrics
     for key in (
         "train/loss_total",
@@ -235,3 +234,25 @@ def test_trainer_configs_compose() -> None:
         cpu = compose(config_name="cpu")
     assert gpu.accelerator == "gpu" and gpu.precision == "bf16-mixed"
     assert cpu.accelerator == "cpu"
+
+
+def test_event_scores_average_over_the_event_types_that_occur(monkeypatch) -> None:
+    from types import SimpleNamespace
+
+    module = WorldModelModule(dataclasses.asdict(preset("smoke")))
+    logged: dict[str, float] = {}
+    monkeypatch.setattr(module, "log", lambda name, value, **_: logged.update({name: float(value)}))
+    h, horizon = module.model.cfg.history, 3
+    events = torch.zeros(4, h + horizon, 4)
+    events[:2, h + 1, 0] = 1.0  # only the first event type occurs
+    perfect = torch.where(events[:, h:] > 0, 10.0, -10.0)  # a predictor that is always right
+    valid = torch.ones(4 * horizon, dtype=torch.bool)
+    decoded = SimpleNamespace(event_logits=perfect, seg_logits=None)
+    module._update_metrics({"events": events}, decoded, h, valid)
+    module._log_metrics("val")
+    # The three types that never occur have no recall or AUROC: they do not pull the mean to 0.
+    assert logged == {"val/event_recall": 1.0, "val/event_precision": 1.0, "val/event_auroc": 1.0}
+    logged.clear()
+    module._update_metrics({"events": torch.zeros_like(events)}, decoded, h, valid)
+    module._log_metrics("val")
+    assert logged == {}  # no event in the windows: nothing to score

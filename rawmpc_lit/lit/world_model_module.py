@@ -34,9 +34,11 @@ class WorldModelModule(L.LightningModule):
     """Batches are windows: ``history`` observed steps then ``H`` future steps with the executed
     actions, and the mask of the future steps that belong to the window's episode (see
     ``world_model_losses``). Logs every loss term and the ego position error [m] in training; on
-    validation or test windows (``trainer.validate`` / ``trainer.test``) also segmentation mIoU
-    and event recall / precision / AUROC. The training stage holds no such windows out: a trained
-    run's event quality is scored on held-out risky episodes by the benchmark (``eval.events``).
+    validation or test windows (``trainer.validate`` / ``trainer.test``, or the training stage's
+    held-out episodes, ``train.val_share``) also segmentation mIoU and event recall / precision /
+    AUROC, each averaged over the event types that occur in those windows (a type without
+    positives has no recall or AUROC to average in). A trained run's event quality is also scored
+    on held-out risky episodes by the benchmark (``eval.events``).
     Adam, learning rate decayed cosine-wise from ``lr`` to ``lr_min`` over ``max_steps``.
 
     With ``event_balance``, L_event's positive steps of each event type are weighted by its
@@ -82,11 +84,12 @@ class WorldModelModule(L.LightningModule):
         self.metrics = torch.nn.ModuleDict(
             {
                 "miou": MulticlassJaccardIndex(num_classes=cfg.num_classes),
-                "event_recall": MultilabelRecall(num_labels=n_events, average="macro"),
-                "event_precision": MultilabelPrecision(num_labels=n_events, average="macro"),
-                "event_auroc": MultilabelAUROC(num_labels=n_events, average="macro"),
+                "event_recall": MultilabelRecall(num_labels=n_events, average="none"),
+                "event_precision": MultilabelPrecision(num_labels=n_events, average="none"),
+                "event_auroc": MultilabelAUROC(num_labels=n_events, average="none"),
             }
         )
+        self._scored_positives = torch.zeros(n_events, dtype=torch.long)
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         state = checkpoint["state_dict"]
@@ -168,15 +171,22 @@ class WorldModelModule(L.LightningModule):
         probs = torch.sigmoid(decoded.event_logits).reshape(-1, len(EVENT_TYPES))[valid]
         for name in ("event_recall", "event_precision", "event_auroc"):
             self.metrics[name].update(probs, events)
+        self._scored_positives += events.sum(0).cpu()
         if decoded.seg_logits is not None:
             pred = decoded.seg_logits.flatten(0, 1)[valid].argmax(1)
             self.metrics["miou"].update(pred, batch["seg"][:, h:].flatten(0, 1)[valid].long())
 
     def _log_metrics(self, stage: str) -> None:
+        occurring = self._scored_positives > 0
         for name, metric in self.metrics.items():
             if metric.update_count:
-                self.log(f"{stage}/{name}", metric.compute())
+                value = metric.compute()
+                if name.startswith("event_"):  # per event type: those that occur, averaged
+                    value = value[occurring.to(value.device)].mean() if occurring.any() else None
+                if value is not None:
+                    self.log(f"{stage}/{name}", value)
                 metric.reset()
+        self._scored_positives.zero_()
 
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         return self._step(batch, "train")
