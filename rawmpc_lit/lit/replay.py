@@ -177,7 +177,8 @@ class ReplayBuffer:
         self, length: int, padded_history: int | None = None, held_out: bool = False
     ) -> int:
         """How many windows ``sample`` draws from (with these arguments)."""
-        return len(self._anchors(length, padded_history or 1, False, held_out)[0])
+        lead = 1 if padded_history is None else padded_history
+        return len(self._anchors(length, lead, False, held_out)[0])
 
     def valid_starts(
         self, length: int, warmup_only: bool = False, held_out: bool = False
