@@ -7,7 +7,13 @@ import json
 import pytest
 import torch
 
-from rawmpc_lit.eval.labels import channel_spread, cost_gaps, label_scores, main
+from rawmpc_lit.eval.labels import (
+    channel_spread,
+    contested_states,
+    cost_gaps,
+    label_scores,
+    main,
+)
 
 H = 4
 
@@ -72,6 +78,36 @@ def test_cost_gaps_of_evenly_spaced_costs() -> None:
     costs[3] = 2.0  # a state without a range of costs is left out
     assert cost_gaps(costs, 5) == pytest.approx({"gap_second": 0.1, "gap_top": 0.4})
     assert cost_gaps(torch.ones(2, 11), 5) == {"gap_second": None, "gap_top": None}
+
+
+def test_contested_states_are_the_quarter_whose_median_costs_most_above_the_best() -> None:
+    costs = torch.zeros(8, 5)
+    costs[:, 2] = torch.tensor([1.0, 9.0, 2.0, 3.0, 8.0, 0.5, 4.0, 5.0])  # C_median - C_1
+    assert contested_states(costs).tolist() == [1, 4]
+    assert len(contested_states(torch.zeros(3, 5))) == 2  # never fewer than 2
+
+
+def test_contested_readings_are_those_of_the_contested_states_alone() -> None:
+    """The contested quarter's cheapest plans agree, the calm states' are iid: the contested
+    readings are all the state's, the readings of all states are not."""
+    gen = torch.Generator().manual_seed(4)
+    states, candidates, top = 400, 10, 5
+    plans = torch.randn(states, candidates, H, 3, generator=gen)
+    costs = torch.arange(float(candidates)).repeat(states, 1)
+    contested = torch.arange(0, states, 4)
+    costs[contested] *= 10.0
+    plans[contested, :top] = torch.randn(len(contested), 1, H, 3, generator=gen)
+    scores = label_scores({"plans": plans, "costs": costs}, top)
+    alone = label_scores({"plans": plans[contested], "costs": costs[contested]}, top)
+    assert scores["contested"] == {
+        key: value
+        for key, value in alone.items()
+        if key not in ("states", "candidates", "contested")
+    }
+    for channel in ("steer", "throttle", "brake"):
+        assert scores["contested"][channel]["explainable"] == pytest.approx(1.0)
+        # all states: within 3/4, between about 1/4 of the contested means' 1 + 3/4 of 0
+        assert scores[channel]["explainable"] == pytest.approx(0.25, abs=0.1)
 
 
 def test_label_scores_refuse_expert_labels() -> None:

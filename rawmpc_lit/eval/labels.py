@@ -21,8 +21,11 @@ brake; each step's value of the H-step plans):
 
 And the costs' ``gap_second`` and ``gap_top``: the median over states of how far the second and
 the K-th cheapest plan are from the cheapest, as a share of the state's range of costs (near 0:
-the ranking barely tells its first plan from the next). With several runs (training seeds), the
-mean and the 95 % t-interval over them are printed too.
+the ranking barely tells its first plan from the next). Most states are calm, every candidate
+about as good, where a flat ranking is no loss; so all of it is read again, as ``contested``, on
+the quarter of the states whose median candidate costs the most above their cheapest (where the
+ranking has most to tell). With several runs (training seeds), the mean and the 95 % t-interval
+over them are printed too.
 """
 
 from __future__ import annotations
@@ -86,16 +89,36 @@ def cost_gaps(costs: torch.Tensor, top: int) -> dict[str, float | None]:
     }
 
 
+CONTESTED_SHARE = 0.25
+"""The share of the states, those whose median candidate costs most above their cheapest, that
+``contested`` reads."""
+
+
+def contested_states(costs: torch.Tensor) -> torch.Tensor:
+    """Indices of the ``CONTESTED_SHARE`` of states (at least 2) with the largest ``C_median -
+    C_1`` of ``costs`` ``(S, N)``, ascending per state."""
+    contest = costs[:, costs.shape[1] // 2] - costs[:, 0]
+    count = max(2, round(CONTESTED_SHARE * len(costs)))
+    return torch.argsort(contest, descending=True, stable=True)[:count]
+
+
+def _readings(plans: torch.Tensor, costs: torch.Tensor, top: int) -> dict:
+    return {**cost_gaps(costs, top), **channel_spread(plans, top)}
+
+
 def label_scores(labels: Mapping[str, torch.Tensor], top: int) -> dict:
     """The module's readings of one run's ``labels`` (``plans`` ``(S, N, H, 3)`` and ``costs``
-    ``(S, N)``, cheapest first, as ``lit.labelling.label_states`` saves them)."""
+    ``(S, N)``, cheapest first, as ``lit.labelling.label_states`` saves them), of all states and
+    of the ``contested`` ones."""
     if "costs" not in labels:
         raise ValueError("these labels hold no costs (the expert supervision's): nothing to rank")
+    plans, costs = labels["plans"], labels["costs"]
+    contested = contested_states(costs)
     return {
-        "states": int(labels["plans"].shape[0]),
-        "candidates": int(labels["plans"].shape[1]),
-        **cost_gaps(labels["costs"], top),
-        **channel_spread(labels["plans"], top),
+        "states": int(plans.shape[0]),
+        "candidates": int(plans.shape[1]),
+        **_readings(plans, costs, top),
+        "contested": _readings(plans[contested], costs[contested], top),
     }
 
 
@@ -114,16 +137,16 @@ def _interval(values: list[float | None]) -> list[float | None]:
     return [None if np.isnan(v) else v for v in mean_ci(finite)]
 
 
-def over_runs(per_run: list[dict]) -> dict:
-    """Every reading's ``[mean, low, high]`` over the runs."""
-    out: dict = {
-        name: _interval([r[name] for r in per_run])
-        for name in ("gap_second", "gap_top", "proposer_steer_r2")
-    }
+def over_runs(per_run: list[dict], names: tuple[str, ...] = ("proposer_steer_r2",)) -> dict:
+    """Every reading's ``[mean, low, high]`` over the runs (``names`` beside the readings)."""
+    out: dict = {name: _interval([r[name] for r in per_run]) for name in ("gap_second", "gap_top")}
+    out.update({name: _interval([r[name] for r in per_run]) for name in names})
     for channel in CHANNELS:
         out[channel] = {
             metric: _interval([r[channel][metric] for r in per_run]) for metric in CHANNEL_METRICS
         }
+    if names:
+        out["contested"] = over_runs([r["contested"] for r in per_run], names=())
     return out
 
 
