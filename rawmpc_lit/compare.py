@@ -32,6 +32,7 @@ from rawmpc_lit.eval.table import (
     add_route_seeds_option,
     by_item,
     interval_text,
+    pivots_kept,
     route_seeds,
     within,
 )
@@ -156,7 +157,8 @@ def main(argv: list[str] | None = None) -> int:
         kept = {seed: within(frame, seeds) for seed, frame in runs.items()}
         sides.append({seed: frame for seed, frame in kept.items() if len(frame)})
     try:
-        table = comparison(*sides, tuple(args.columns))
+        with pivots_kept():
+            table = comparison(*sides, tuple(args.columns))
     except ValueError as error:
         parser.error(str(error))
     print(f"a: {args.a[1]} ({args.a[0]})\nb: {args.b[1]} ({args.b[0]})")

@@ -35,7 +35,15 @@ from rawmpc_lit import wandb_log
 from rawmpc_lit.eval import events
 from rawmpc_lit.eval.metrics import mean_ci
 from rawmpc_lit.eval.store import ResultStore
-from rawmpc_lit.eval.table import COLUMNS, LOWER_IS_BETTER, RATES, by_item, column_values, rate
+from rawmpc_lit.eval.table import (
+    COLUMNS,
+    LOWER_IS_BETTER,
+    RATES,
+    by_item,
+    column_values,
+    pivots_kept,
+    rate,
+)
 from rawmpc_lit.models.config import WorldModelConfig
 from rawmpc_lit.paths import CONFIG_DIR, PROJECT_ROOT
 
@@ -445,8 +453,9 @@ def write_report(cfg: DictConfig) -> dict[str, Path]:
     runs = load_runs(ResultStore(store_path), ablation.name)
     if not runs:
         raise ValueError(f"{store_path} holds no run of ablation {ablation.name!r}")
-    table = build_table(ablation, runs)
-    claims = claim_verdicts(ablation, runs)
+    with pivots_kept():
+        table = build_table(ablation, runs)
+        claims = claim_verdicts(ablation, runs)
     out = Path(cfg.report.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {

@@ -601,3 +601,31 @@ def test_every_learning_baseline_trains_at_smoke_scale_and_is_evaluated(tmp_path
     assert row["DS/mean"] == pytest.approx(filed["driving_score"])  # its one route's
     assert row["RC/mean"] == pytest.approx(filed["route_completion"])
     assert (tmp_path / "run" / "summary.json").exists()
+
+
+def _long_run(values: list[float]) -> pd.DataFrame:
+    return pd.DataFrame(
+        {
+            "scenario": "highway",
+            "route_seed": range(len(values)),
+            "metric": "collision",
+            "value": values,
+        }
+    )
+
+
+def test_pivots_kept_pivots_each_run_once_and_only_inside_the_block() -> None:
+    a, b = _long_run([0.0, 1.0]), _long_run([1.0, 1.0])
+    with table.pivots_kept():
+        first = table.by_item(a)
+        assert table.by_item(a) is first  # the kept table
+        assert table.by_item(b) is not first
+        pd.testing.assert_frame_equal(
+            table.by_item(b),
+            b.pivot_table(index=["scenario", "route_seed"], columns="metric", values="value"),
+        )
+        with table.pivots_kept():  # a nested block keeps the outer one's tables
+            assert table.by_item(a) is first
+    fresh = table.by_item(a)
+    assert fresh is not first and table.by_item(a) is not fresh  # outside: pivoted every call
+    pd.testing.assert_frame_equal(fresh, first)

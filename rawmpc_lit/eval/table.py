@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -77,8 +79,35 @@ def column_values(run: pd.DataFrame, column: str) -> np.ndarray:
     return values[np.isfinite(values)]
 
 
+_kept_pivots: dict[int, tuple[pd.DataFrame, pd.DataFrame]] | None = None
+"""Inside ``pivots_kept``: each run frame's ``by_item``, by the frame's id."""
+
+
+@contextmanager
+def pivots_kept() -> Iterator[None]:
+    """Inside the block ``by_item`` pivots each run frame once and gives that table again (the
+    comparisons read every run's table once per statistic and column). The frames, and the tables
+    it gives, must not be changed in place inside it."""
+    global _kept_pivots
+    outer = _kept_pivots
+    _kept_pivots = {} if outer is None else outer
+    try:
+        yield
+    finally:
+        _kept_pivots = outer
+
+
 def by_item(run: pd.DataFrame) -> pd.DataFrame:
     """One run's results as a table of items (scenario, route seed) by metric."""
+    if _kept_pivots is None:
+        return _pivot(run)
+    kept = _kept_pivots.get(id(run))
+    if kept is None or kept[0] is not run:  # a new frame, or one with a freed frame's id
+        kept = _kept_pivots[id(run)] = (run, _pivot(run))
+    return kept[1]
+
+
+def _pivot(run: pd.DataFrame) -> pd.DataFrame:
     return run.pivot_table(index=["scenario", "route_seed"], columns="metric", values="value")
 
 
