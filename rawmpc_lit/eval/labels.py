@@ -137,17 +137,24 @@ def _interval(values: list[float | None]) -> list[float | None]:
     return [None if np.isnan(v) else v for v in mean_ci(finite)]
 
 
-def over_runs(per_run: list[dict], names: tuple[str, ...] = ("proposer_steer_r2",)) -> dict:
-    """Every reading's ``[mean, low, high]`` over the runs (``names`` beside the readings)."""
+def _readings_over_runs(per_run: list[dict]) -> dict:
+    """``_readings``' ``[mean, low, high]`` over the runs."""
     out: dict = {name: _interval([r[name] for r in per_run]) for name in ("gap_second", "gap_top")}
-    out.update({name: _interval([r[name] for r in per_run]) for name in names})
     for channel in CHANNELS:
         out[channel] = {
             metric: _interval([r[channel][metric] for r in per_run]) for metric in CHANNEL_METRICS
         }
-    if names:
-        out["contested"] = over_runs([r["contested"] for r in per_run], names=())
     return out
+
+
+def over_runs(per_run: list[dict]) -> dict:
+    """Every reading's ``[mean, low, high]`` over the runs, the proposer's steer R² and the
+    contested states' readings included."""
+    return {
+        **_readings_over_runs(per_run),
+        "proposer_steer_r2": _interval([r["proposer_steer_r2"] for r in per_run]),
+        "contested": _readings_over_runs([r["contested"] for r in per_run]),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
