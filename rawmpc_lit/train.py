@@ -97,11 +97,17 @@ def link_files(source: Path, target: Path) -> None:
             link.symlink_to(item.resolve())
 
 
+def stage_summaries(run_dir: Path) -> dict[str, dict]:
+    """Stage name -> the statistics ``summary.json`` keeps of each finished stage of ``run_dir``
+    (none where it holds no ``summary.json``)."""
+    summary_path = Path(run_dir) / "summary.json"
+    return json.loads(summary_path.read_text()).get("stages", {}) if summary_path.exists() else {}
+
+
 def missing_stages(cfg: DictConfig, run_dir: Path) -> list[str]:
     """The training stages of ``cfg.agent`` that ``run_dir`` holds no finished run of (all of
     them where it holds no ``summary.json``)."""
-    summary_path = Path(run_dir) / "summary.json"
-    done = json.loads(summary_path.read_text()).get("stages", {}) if summary_path.exists() else {}
+    done = stage_summaries(run_dir)
     return [stage_name(path) for path in cfg.agent.stages if stage_name(path) not in done]
 
 

@@ -31,7 +31,6 @@ over them are printed too.
 from __future__ import annotations
 
 import argparse
-import json
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -41,6 +40,7 @@ import torch
 from rawmpc_lit.eval.metrics import mean_ci
 from rawmpc_lit.eval.selection import emit_json
 from rawmpc_lit.paths import missing_files
+from rawmpc_lit.train import stage_summaries
 
 CHANNELS = ("steer", "throttle", "brake")
 CHANNEL_METRICS = ("within", "between", "explainable", "concentration")
@@ -124,11 +124,7 @@ def label_scores(labels: Mapping[str, torch.Tensor], top: int) -> dict:
 
 def proposer_steer_r2(run: Path) -> float | None:
     """The proposer stage's ``val_steer_r2`` from the run's ``summary.json`` (``None`` without)."""
-    summary = run / "summary.json"
-    if not summary.exists():
-        return None
-    stage = json.loads(summary.read_text()).get("stages", {}).get("proposer_stage", {})
-    return stage.get("val_steer_r2")
+    return stage_summaries(run).get("proposer_stage", {}).get("val_steer_r2")
 
 
 def _interval(values: list[float | None]) -> list[float | None]:
