@@ -12,7 +12,7 @@ defaults:
   - agent: rawmpc       # rawmpc | rawmpc_nowarmup | idm | bc | ppo | mbrl | oracle (last: may override any)
 
 seed: 0
-threads: null          # torch threads (null: torch's default, one per core; 1 for each of several runs side by side)
+threads: null          # torch threads (null: torch's default, one per core; 1 for each of several runs side by side); in every stage's cache key, since another count trains other weights
 run_dir: outputs/train/${env.name}/${agent.name}/seed${seed}   # links to the agent's artifacts
 cache_dir: ${oc.env:RAWMPC_CACHE,outputs/cache}   # stage artifacts by config hash (shared, resumable)
 

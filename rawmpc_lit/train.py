@@ -55,10 +55,13 @@ MODULE = __spec__.name if __spec__ else __name__
 def stage_dirs(cfg: DictConfig) -> list[tuple[str, Stage, Path]]:
     """Each stage of ``cfg.agent.stages`` with its cache directory
     ``cache_dir/<stage>/<hash>``: the hash of its config keys (less ``UNHASHED_KEYS``), of its
-    code (the ``code_fingerprint`` of the stage's module and of this one, which seeds and runs it)
-    and of the stages before it. A stage that reads ``train`` or ``train.extra_scenarios`` also
-    depends on the ``conf/env/`` files that ``train.extra_scenarios`` names (the config holds
-    only their names): their contents are part of its key."""
+    code (the ``code_fingerprint`` of the stage's module and of this one, which seeds and runs it),
+    of the torch threads it runs with (``torch.get_num_threads()``, as ``set_threads`` leaves it:
+    a sum over another number of threads adds in another order, and a training drifts from there;
+    PPO's seed 0 ends at a mean episode return of -41.16 on one thread, -37.25 on two) and of the
+    stages before it. A stage that reads ``train`` or ``train.extra_scenarios`` also depends on
+    the ``conf/env/`` files that ``train.extra_scenarios`` names (the config holds only their
+    names): their contents are part of its key."""
     chain, out = "", []
     for path in cfg.agent.stages:
         fn = hydra.utils.get_method(path)
@@ -68,6 +71,7 @@ def stage_dirs(cfg: DictConfig) -> list[tuple[str, Stage, Path]]:
                 f"{path} is not a training stage (declare it with rawmpc_lit.stages.stage)"
             )
         values = {key: resolved(cfg, key) for key in keys}
+        values["torch_threads"] = torch.get_num_threads()
         if {"train", "train.extra_scenarios"} & set(keys) and cfg.train.get("extra_scenarios"):
             values["extra_scenario_nodes"] = extra_scenarios(cfg)
         chain = config_hash(

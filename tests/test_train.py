@@ -217,6 +217,14 @@ def test_stage_cache_keys_follow_what_each_stage_depends_on(tmp_path) -> None:
         return {name: d for name, _, d in stage_dirs(smoke_cfg(tmp_path / "run", *overrides))}
 
     base = dirs()
+    threads = torch.get_num_threads()
+    try:  # a sum over another number of threads adds in another order: other weights
+        torch.set_num_threads(threads + 1)
+        more_threads = dirs()
+    finally:
+        torch.set_num_threads(threads)
+    assert all(more_threads[name] != base[name] for name in base)
+    assert dirs() == base
     assert dirs("planner.action_selection=false") == base  # evaluation-only: shares training
     assert dirs("train.workers=2") == base  # how fast the envs step, not what they collect
     assert dirs("train.envs=4")["world_model_stage"] != base["world_model_stage"]
