@@ -41,6 +41,16 @@ def test_a_missing_directory_is_named(main, argv, says, tmp_path, capsys) -> Non
     assert f"{tmp_path / 'nope'} {says}" in capsys.readouterr().err
 
 
+def test_another_trainings_proposer_is_one_per_run_and_a_finished_run(tmp_path, capsys) -> None:
+    run = finished_run(tmp_path / "run")
+    with pytest.raises(SystemExit):
+        selection.main(["--run", str(run), str(run), "--proposer-of", str(run)])
+    assert "--proposer-of takes one run per --run: 1 for 2" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        selection.main(["--run", str(run), "--proposer-of", str(tmp_path / "gone")])
+    assert f"{tmp_path / 'gone'} is not a finished RaWMPC run" in capsys.readouterr().err
+
+
 def test_a_run_without_its_proposer_is_not_probed(tmp_path, capsys) -> None:
     run = finished_run(tmp_path / "run", files=("world_model.ckpt",))
     with pytest.raises(SystemExit):

@@ -130,6 +130,14 @@ def test_smoke_training_leaves_checkpoints_that_load_and_drive(tmp_path) -> None
     checked = json.loads(out.read_text())
     assert checked["runs"][str(run_dir)]["both"]["states"] == 2
     assert checked["over_runs"]["proposals"]["states"][1] is None  # one run: no interval
+    assert selection.OTHER not in checked["runs"][str(run_dir)]
+    # Another training's proposer in the same states: given the run's own, probed at every step
+    # (its generator then draws as the agent's does), it is the agent's own proposals again.
+    argv = ["--run", str(run_dir), "--routes", "1", "--max-steps", "3", "--every", "1"]
+    selection.main([*argv, "--proposer-of", str(run_dir), "--out", str(out)])
+    probed = json.loads(out.read_text())["runs"][str(run_dir)]
+    assert probed[selection.OTHER]["states"] == 3
+    assert probed[selection.OTHER] == probed["proposals"]
 
 
 @pytest.mark.slow

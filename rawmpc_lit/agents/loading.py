@@ -17,6 +17,7 @@ from rawmpc_lit.agents.rawmpc import (
 )
 from rawmpc_lit.lit.proposer_module import ProposerModule
 from rawmpc_lit.lit.world_model_module import WorldModelModule
+from rawmpc_lit.models.proposer import ActionProposer
 from rawmpc_lit.models.world_model import WorldModel
 from rawmpc_lit.planning.checked import PathCheck, path_checks
 from rawmpc_lit.planning.settings import planner_settings
@@ -35,6 +36,13 @@ def _parts(run_dir: Path, overrides: dict) -> tuple[dict, WorldModel, list[PathC
     return planner, world_model.eval(), checks
 
 
+def _with_stop(proposals: Proposals, p: dict) -> Proposals:
+    """``proposals``, then the stop candidate if ``p["stop_candidate"]`` (ours)."""
+    if p["stop_candidate"]:
+        return joined_proposals(proposals, stop_proposal(p["horizon"]))
+    return proposals
+
+
 def _agent(
     world_model: WorldModel,
     proposals: Proposals,
@@ -44,22 +52,37 @@ def _agent(
 ) -> PlanningAgent:
     """The planning agent over ``proposals`` (``p["num_candidates"]`` of them), after which the
     stop candidate comes with ``stop_candidate`` (ours)."""
-    candidates = p["num_candidates"]
-    if p["stop_candidate"]:
-        proposals = joined_proposals(proposals, stop_proposal(p["horizon"]))
-        candidates += 1
     return PlanningAgent(
         world_model,
-        proposals,
+        _with_stop(proposals, p),
         p["event_weights"],
         p["horizon"],
-        candidates,
+        p["num_candidates"] + int(p["stop_candidate"]),
         p["action_selection"],
         replan_every,
         checks=checks,
         kinematic_ego=p["kinematic_ego"],
         terminal_events=p["terminal_events"],
     )
+
+
+def _proposer(proposer_run: Path, world_model: WorldModel) -> ActionProposer:
+    """The distilled proposer of ``proposer_run`` (``world_model`` gives its encoder's sizes)."""
+    return ProposerModule.load_from_checkpoint(
+        Path(proposer_run) / "proposer.ckpt", world_model=world_model
+    ).proposer
+
+
+def proposal_source(run_dir: Path, proposer_run: Path, seed: int = 0, **planner) -> Proposals:
+    """The candidates RaWMPC of ``run_dir`` would plan over (its planner settings, ``planner``
+    overriding them) with the proposer of another training, ``proposer_run``: its N proposals,
+    then the stop candidate with ``stop_candidate``. Beside the run's own proposals, it tells
+    whether the world model ranks the proposals of a proposer distilled from another world
+    model's judgement as it ranks its own (``eval.selection --proposer-of``; ours)."""
+    p, world_model, _ = _parts(run_dir, planner)
+    proposer = _proposer(proposer_run, world_model)
+    proposals = proposer_proposals(proposer, p["num_candidates"], seed, p["proposal_temperature"])
+    return _with_stop(proposals, p)
 
 
 def rawmpc_agent(run_dir: Path, replan_every: int = 1, seed: int = 0, **planner) -> PlanningAgent:
@@ -70,9 +93,7 @@ def rawmpc_agent(run_dir: Path, replan_every: int = 1, seed: int = 0, **planner)
     proposals are drawn with; ``stop_candidate`` (ours; false: the paper's) adds, last, one
     that brakes to a standstill (``stop_proposal``)."""
     p, world_model, checks = _parts(run_dir, planner)
-    proposer = ProposerModule.load_from_checkpoint(
-        Path(run_dir) / "proposer.ckpt", world_model=world_model
-    ).proposer
+    proposer = _proposer(run_dir, world_model)
     proposals = proposer_proposals(proposer, p["num_candidates"], seed, p["proposal_temperature"])
     extra = p["random_candidates"]
     if extra < 0:

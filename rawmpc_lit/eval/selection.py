@@ -40,7 +40,13 @@ candidates whose first is the first proposal. Per source, over the probed states
   candidates [m], ``*_spread_sim`` the simulator's: does the world model see what each
   candidate's actions do?
 
-The states are the same for both sources, so each difference (``argmin_collides`` against
+With ``--proposer-of DIR [DIR ...]`` (ours; one per ``--run``) a third source,
+``other_proposals``, holds the proposals of another training's proposer in the same states (its
+``N``, then the stop candidate as the run's own; ``agents.loading.proposal_source``). It is
+distilled from another world model's judgement, so it tells whether the world model ranks a
+proposer's candidates worse when that proposer learned from its own ranking (its blind spots).
+
+The states are the same for every source, so each difference (``argmin_collides`` against
 ``first_collides``) is paired. ``--weight NAME=VALUE`` changes an event's ``lambda_j`` in the cost
 the candidates are scored with (the world model's and the simulator's alike), not in the agent's
 own planner: the states visited stay the same, so the weights can be compared on them. With
@@ -60,7 +66,7 @@ import torch
 from omegaconf import OmegaConf
 from tqdm import tqdm
 
-from rawmpc_lit.agents.loading import rawmpc_agent
+from rawmpc_lit.agents.loading import proposal_source, rawmpc_agent
 from rawmpc_lit.agents.rawmpc import PlanningAgent, Proposals, random_proposals
 from rawmpc_lit.env import make_env_from_cfg
 from rawmpc_lit.env.events import EVENT_TYPES
@@ -73,6 +79,8 @@ from rawmpc_lit.planning.predictors import OraclePredictor
 from rawmpc_lit.planning.settings import planner_settings
 
 SOURCES = ("proposals", "random", "both")
+"""The sources every probe holds; ``OTHER`` joins them with ``--proposer-of``."""
+OTHER = "other_proposals"
 COLLISIONS = ("collision_vehicle", "collision_static")
 COLLISION_COLUMNS = [EVENT_TYPES.index(name) for name in COLLISIONS]
 AXES = ("forward", "lateral")
@@ -222,15 +230,17 @@ def probe_run(
     max_steps: int = 80,
     progress: bool = True,
     terminal_events: Sequence[str] = (),
+    other_source: Proposals | None = None,
 ) -> dict[str, dict[str, float]]:
     """Drive ``agent`` from each route seed of each env for at most ``max_steps`` steps
     (stopping where the episode ends) and probe every ``every``-th state; the metrics per source,
-    pooled over the envs' states."""
+    pooled over the envs' states (``OTHER`` too with an ``other_source``)."""
     if every < 1 or max_steps < 1:
         raise ValueError("every and max_steps must be >= 1")
     if agent.replan_every != 1:
         raise ValueError("the probed agent must plan at every step (replan_every=1)")
-    found: dict[str, list] = {s: [] for s in SOURCES}
+    others = (OTHER,) if other_source is not None else ()
+    found: dict[str, list] = {s: [] for s in SOURCES + others}
     routes = [(env, seed) for env in envs for seed in seeds]
     bar = tqdm(total=len(routes) * max_steps, desc="selection", unit="step", disable=not progress)
     for env, seed in routes:
@@ -240,6 +250,8 @@ def probe_run(
             action = agent.act(obs, info)
             if step % every == 0:
                 sources = {"proposals": agent.last_plan.candidates, "random": random_source(obs)}
+                if other_source is not None:
+                    sources[OTHER] = other_source(obs)
                 for name, candidates in sources.items():
                     probe = probe_state(agent, env, candidates, weights, terminal_events)
                     found[name].append(probe)
@@ -272,7 +284,7 @@ def over_runs(
             metric: interval([r[source][metric] for r in results], metric)
             for metric in results[0][source]
         }
-        for source in SOURCES
+        for source in results[0]
     }
 
 
@@ -354,18 +366,30 @@ def main(argv: list[str] | None = None) -> int:
         help=f"an event's weight in the scoring cost (events: {', '.join(EVENT_TYPES)})",
     )
     add_terminal_events_option(parser)
+    parser.add_argument(
+        "--proposer-of",
+        type=Path,
+        nargs="+",
+        metavar="DIR",
+        help=f"finished runs, one per --run: the {OTHER} source is the i-th's proposer's "
+        "proposals in the i-th run's states (ours)",
+    )
     parser.add_argument("--out", type=Path, help="also write the JSON here")
     args = parser.parse_args(argv)
     try:
         overrides = event_weights(args.weight)
     except ValueError as error:
         parser.error(str(error))
-    for run in args.run:
+    if args.proposer_of and len(args.proposer_of) != len(args.run):
+        parser.error(
+            f"--proposer-of takes one run per --run: {len(args.proposer_of)} for {len(args.run)}"
+        )
+    for run in args.run + (args.proposer_of or []):
         if gone := missing_files(run, RUN_FILES):
             parser.error(f"{run} is not a finished RaWMPC run: it lacks {', '.join(gone)}")
     torch.set_num_threads(1)
     per_run = {}
-    for run in args.run:
+    for i, run in enumerate(args.run):
         cfg = OmegaConf.load(run / "config.yaml")
         planner = planner_settings(cfg.planner)
         try:
@@ -386,6 +410,11 @@ def main(argv: list[str] | None = None) -> int:
             args.every,
             args.max_steps,
             terminal_events=scoring_terminal_events(args.terminal_events, planner),
+            other_source=(
+                proposal_source(run, args.proposer_of[i], seed=cfg.seed)
+                if args.proposer_of
+                else None
+            ),
         )
     emit_json(
         {"runs": json_ready(per_run), "over_runs": over_runs(list(per_run.values()))}, args.out
