@@ -73,13 +73,14 @@ def _proposer(proposer_run: Path, world_model: WorldModel) -> ActionProposer:
     ).proposer
 
 
-def proposal_source(run_dir: Path, proposer_run: Path, seed: int = 0, **planner) -> Proposals:
-    """The candidates RaWMPC of ``run_dir`` would plan over (its planner settings, ``planner``
-    overriding them) with the proposer of another training, ``proposer_run``: its N proposals,
-    then the stop candidate with ``stop_candidate``. Beside the run's own proposals, it tells
-    whether the world model ranks the proposals of a proposer distilled from another world
+def proposal_source(
+    proposer_run: Path, world_model: WorldModel, p: dict, seed: int = 0
+) -> Proposals:
+    """RaWMPC's candidates under the planner settings ``p`` (``planning.settings``) from the
+    proposer of ``proposer_run``, which may be another training than ``world_model``'s: its N
+    proposals, then the stop candidate with ``stop_candidate``. Beside a run's own proposals, it
+    tells whether a world model ranks the proposals of a proposer distilled from another world
     model's judgement as it ranks its own (``eval.selection --proposer-of``; ours)."""
-    p, world_model, _ = _parts(run_dir, planner)
     proposer = _proposer(proposer_run, world_model)
     proposals = proposer_proposals(proposer, p["num_candidates"], seed, p["proposal_temperature"])
     return _with_stop(proposals, p)

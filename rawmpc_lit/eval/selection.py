@@ -401,8 +401,10 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as error:
             parser.error(str(error))
         seeds = range(cfg.eval.first_seed, cfg.eval.first_seed + args.routes)
+        agent = rawmpc_agent(run, seed=cfg.seed, random_candidates=0)  # the proposals alone
+        other = args.proposer_of[i] if args.proposer_of else None
         per_run[str(run)] = probe_run(
-            rawmpc_agent(run, seed=cfg.seed, random_candidates=0),  # the proposals alone
+            agent,
             random_proposals(planner["num_candidates"], planner["horizon"], cfg.seed),
             [make_env_from_cfg(node) for node in nodes],
             seeds,
@@ -411,9 +413,9 @@ def main(argv: list[str] | None = None) -> int:
             args.max_steps,
             terminal_events=scoring_terminal_events(args.terminal_events, planner),
             other_source=(
-                proposal_source(run, args.proposer_of[i], seed=cfg.seed)
-                if args.proposer_of
-                else None
+                None
+                if other is None
+                else proposal_source(other, agent.world_model, planner, cfg.seed)
             ),
         )
     emit_json(
