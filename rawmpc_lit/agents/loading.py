@@ -66,11 +66,13 @@ def _agent(
     )
 
 
-def _proposer(proposer_run: Path, world_model: WorldModel) -> ActionProposer:
-    """The distilled proposer of ``proposer_run`` (``world_model`` gives its encoder's sizes)."""
-    return ProposerModule.load_from_checkpoint(
+def _proposals(proposer_run: Path, world_model: WorldModel, p: dict, seed: int) -> Proposals:
+    """``p["num_candidates"]`` proposals of the distilled proposer of ``proposer_run``, drawn at
+    ``p["proposal_temperature"]`` (``world_model`` gives the proposer's encoder its sizes)."""
+    proposer: ActionProposer = ProposerModule.load_from_checkpoint(
         Path(proposer_run) / "proposer.ckpt", world_model=world_model
     ).proposer
+    return proposer_proposals(proposer, p["num_candidates"], seed, p["proposal_temperature"])
 
 
 def proposal_source(
@@ -81,9 +83,7 @@ def proposal_source(
     proposals, then the stop candidate with ``stop_candidate``. Beside a run's own proposals, it
     tells whether a world model ranks the proposals of a proposer distilled from another world
     model's judgement as it ranks its own (``eval.selection --proposer-of``; ours)."""
-    proposer = _proposer(proposer_run, world_model)
-    proposals = proposer_proposals(proposer, p["num_candidates"], seed, p["proposal_temperature"])
-    return _with_stop(proposals, p)
+    return _with_stop(_proposals(proposer_run, world_model, p, seed), p)
 
 
 def rawmpc_agent(run_dir: Path, replan_every: int = 1, seed: int = 0, **planner) -> PlanningAgent:
@@ -94,8 +94,7 @@ def rawmpc_agent(run_dir: Path, replan_every: int = 1, seed: int = 0, **planner)
     proposals are drawn with; ``stop_candidate`` (ours; false: the paper's) adds, last, one
     that brakes to a standstill (``stop_proposal``)."""
     p, world_model, checks = _parts(run_dir, planner)
-    proposer = _proposer(run_dir, world_model)
-    proposals = proposer_proposals(proposer, p["num_candidates"], seed, p["proposal_temperature"])
+    proposals = _proposals(run_dir, world_model, p, seed)
     extra = p["random_candidates"]
     if extra < 0:
         raise ValueError(f"random_candidates must be >= 0, got {extra}")

@@ -389,7 +389,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"{run} is not a finished RaWMPC run: it lacks {', '.join(gone)}")
     torch.set_num_threads(1)
     per_run = {}
-    for i, run in enumerate(args.run):
+    for run, other in zip(args.run, args.proposer_of or [None] * len(args.run), strict=True):
         cfg = OmegaConf.load(run / "config.yaml")
         planner = planner_settings(cfg.planner)
         try:
@@ -402,7 +402,6 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(str(error))
         seeds = range(cfg.eval.first_seed, cfg.eval.first_seed + args.routes)
         agent = rawmpc_agent(run, seed=cfg.seed, random_candidates=0)  # the proposals alone
-        other = args.proposer_of[i] if args.proposer_of else None
         per_run[str(run)] = probe_run(
             agent,
             random_proposals(planner["num_candidates"], planner["horizon"], cfg.seed),
