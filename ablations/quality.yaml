@@ -3,7 +3,7 @@ title: Quality bar of risk-aware training and self-evaluation distillation
 paper_setting: not a paper table (the paper reports no such comparison); no paper numbers
 notes: >-
   Collision is the share of routes with any vehicle or static collision (lower is better), over the
-  highway and construction-zone scenarios, 20 held-out routes each (seeds 10000+). CollisionPerKm
+  highway and construction-zone scenarios, on held-out routes (seeds 10000+: how many, the report says above; 20 each by default). CollisionPerKm
   is the number of those routes per km of route driven: routes end at a collision, after 2 s off
   the road or 15 s stuck, so an agent whose routes end early has fewer chances to collide, and
   Collision alone rewards that; OffRoad and Stuck are the shares of routes that ended off the road

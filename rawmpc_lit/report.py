@@ -15,13 +15,16 @@ from __future__ import annotations
 
 import logging
 import math
+import shlex
 import textwrap
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import hydra
 import matplotlib
+from hydra.core.hydra_config import HydraConfig
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -34,6 +37,7 @@ from scipy import stats
 from rawmpc_lit import wandb_log
 from rawmpc_lit.eval import events
 from rawmpc_lit.eval.metrics import mean_ci
+from rawmpc_lit.eval.runner import DONE_METRIC
 from rawmpc_lit.eval.store import ResultStore
 from rawmpc_lit.eval.table import (
     COLUMNS,
@@ -312,9 +316,17 @@ def _fmt(value: float, digits: int) -> str:
     return "–" if not np.isfinite(value) else f"{value:.{digits}f}"
 
 
+def shown_metrics(table: pd.DataFrame, ablation: DictConfig) -> list[str]:
+    """The ablation's metrics that some row has a value of, ours or the paper's (event scores
+    are left out where no row scored events); all of them where none has one."""
+    valued = table[table[["mean", "paper"]].notna().any(axis=1)]
+    shown = [m for m in ablation.metrics if (valued.metric == m).any()]
+    return shown or list(ablation.metrics)
+
+
 def wide_strings(table: pd.DataFrame, ablation: DictConfig, latex: bool) -> pd.DataFrame:
-    """Row x (metric, ours | paper) strings: mean [95% interval], delta, best in bold (when at
-    least two rows have a value)."""
+    """Row x (metric, ours | paper) strings of the ``shown_metrics``: mean [95% interval],
+    delta, best in bold (when at least two rows have a value)."""
     best = {
         metric: means.min() if metric in LOWER else means.max()
         for metric, means in table.groupby("metric")["mean"]
@@ -322,7 +334,7 @@ def wide_strings(table: pd.DataFrame, ablation: DictConfig, latex: bool) -> pd.D
     }
     out: dict[tuple[str, str], list[str]] = {}
     rows = list(dict.fromkeys(table["label"]))
-    for column in ablation.metrics:
+    for column in shown_metrics(table, ablation):
         # event scores are fractions, rates a few per km, the rest percentages
         d = 3 if "/" in column else 2 if column in RATES else 1
         part = table[table.metric == column].set_index("label")
@@ -360,12 +372,15 @@ LABEL_CHARACTERS = 24
 
 def plot(table: pd.DataFrame, ablation: DictConfig, path: Path) -> Path:
     """Each metric in a panel: one line per row of the ablation (the same order in every panel,
-    labelled on the left), its mean and 95% interval, and the paper's value where it has one."""
-    metrics = list(ablation.metrics)
+    labelled on the left), its mean and 95% interval, and the paper's value where it has one.
+    Only ``shown_metrics`` get a panel."""
+    metrics = shown_metrics(table, ablation)
     labels = list(dict.fromkeys(table["label"]))
+    wrapped = [textwrap.fill(str(label), LABEL_CHARACTERS) for label in labels]
     columns = min(len(metrics), PANELS_PER_ROW)
     rows = -(-len(metrics) // columns)
-    panel_height = 0.9 + 0.32 * len(labels)
+    lines = sum(label.count("\n") + 1 for label in wrapped)  # a tick label's lines need room
+    panel_height = 0.9 + 0.32 * len(labels) + 0.12 * (lines - len(labels))
     fig, axes = plt.subplots(
         rows,
         columns,
@@ -386,7 +401,6 @@ def plot(table: pd.DataFrame, ablation: DictConfig, path: Path) -> Path:
         ax.set_title(column, fontsize=9)
         ax.tick_params(labelsize=8)
         ax.grid(axis="x", alpha=0.3)
-    wrapped = [textwrap.fill(str(label), LABEL_CHARACTERS) for label in labels]
     axes[0, 0].set_yticks(y, wrapped)
     axes[0, 0].set_ylim(len(labels) - 0.5, -0.5)  # the first row on top
     fig.suptitle(f"{ablation.name} ({source(ablation)}): mean and 95% interval")
@@ -409,16 +423,44 @@ def spread_note(share: float) -> str:
     return f", routes {min(share, 1.0):.0%} of the seeds' spread"
 
 
-def markdown(table: pd.DataFrame, claims: list[dict], ablation: DictConfig) -> str:
+def driven_routes(runs: dict[str, dict[int, pd.DataFrame]]) -> str:
+    """What the rows were driven on, read from their results: per scenario, how many routes a
+    training seed holds and their route seeds ("" where no run holds a route)."""
+    counts: dict[str, set[int]] = {}
+    seeds: dict[str, set[int]] = {}
+    for row in runs.values():
+        for run in row.values():
+            driven = run[run.metric == DONE_METRIC["route"]]
+            for scenario, routes in driven.groupby("scenario"):
+                counts.setdefault(scenario, set()).add(routes.route_seed.nunique())
+                seeds.setdefault(scenario, set()).update(routes.route_seed.astype(int))
+    parts = []
+    for scenario in sorted(counts):
+        low, high = min(counts[scenario]), max(counts[scenario])
+        many = f"{low}" if low == high else f"{low}–{high}"
+        first, last = min(seeds[scenario]), max(seeds[scenario])
+        parts.append(f"{scenario} {many} a training seed (route seeds {first}–{last})")
+    return f"Routes: {', '.join(parts)}." if parts else ""
+
+
+def markdown(
+    table: pd.DataFrame,
+    claims: list[dict],
+    ablation: DictConfig,
+    routes: str = "",
+    command: str = "",
+) -> str:
+    """The report's text; ``routes``: ``driven_routes``; ``command``: what made it."""
     spec = spec_for(ablation.name)
     seeds = sorted(set(table["seeds"])) if len(table) else []
     lines = [
         f"# {spec.get('title', ablation.name)} ({source(ablation)})",
         "",
+        *([f"Made with `{command}`.", ""] if command else []),
         f"Ours: mean [95% interval] over seeds ({'/'.join(map(str, seeds))} per row; with one"
         " seed, or seeds that all reproduced one run, over its routes), the delta to the default"
         f" row `{ablation.default}` in brackets, the best value bold. Paper: "
-        f"{spec.get('paper_setting', 'the paper')}.",
+        f"{spec.get('paper_setting', 'the paper')}.{' ' + routes if routes else ''}",
         "",
         flat_columns(wide_strings(table, ablation, latex=False)).to_markdown(),
         "",
@@ -444,8 +486,14 @@ def markdown(table: pd.DataFrame, claims: list[dict], ablation: DictConfig) -> s
     return "\n".join(lines) + "\n"
 
 
-def write_report(cfg: DictConfig) -> dict[str, Path]:
-    """Write the ablation's .md, .tex, .csv and figure; return their paths."""
+def command_line(module: str, overrides: Sequence[str]) -> str:
+    """The shell command ``python -m module overrides...``, each override quoted as needed."""
+    return " ".join(["python", "-m", module, *map(shlex.quote, overrides)])
+
+
+def write_report(cfg: DictConfig, command: str = "") -> dict[str, Path]:
+    """Write the ablation's .md, .tex, .csv and figure (``command``: the command line that made
+    it, for the .md); return their paths."""
     ablation = cfg.ablation
     store_path = Path(cfg.results)
     if not store_path.exists():
@@ -464,7 +512,7 @@ def write_report(cfg: DictConfig) -> dict[str, Path]:
         "csv": out / f"{ablation.name}.csv",
         "figure": plot(table, ablation, out / "figures" / f"{ablation.name}.png"),
     }
-    paths["md"].write_text(markdown(table, claims, ablation))
+    paths["md"].write_text(markdown(table, claims, ablation, driven_routes(runs), command))
     wide = wide_strings(table, ablation, latex=True).rename_axis(index=None)
     caption = f"{ablation.name}: mean [95\\% interval] (delta to the default)"
     latex = wide.style.to_latex(hrules=True, multicol_align="c", caption=caption)
@@ -477,7 +525,7 @@ def write_report(cfg: DictConfig) -> dict[str, Path]:
 
 @hydra.main(config_path=str(CONFIG_DIR), config_name="report", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    write_report(cfg)
+    write_report(cfg, command_line("rawmpc_lit.report", HydraConfig.get().overrides.task))
 
 
 if __name__ == "__main__":

@@ -65,7 +65,8 @@ class ReportCallback(Callback):
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         from rawmpc_lit import report
 
-        report.write_report(config)
+        command = report.command_line("rawmpc_lit.sweep", config.hydra.overrides.task)
+        report.write_report(config, command)
 
 
 @hydra.main(config_path=str(CONFIG_DIR), config_name="sweep", version_base="1.3")

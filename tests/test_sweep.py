@@ -115,21 +115,61 @@ def fake_runs(values: dict[str, list[list[float]]]) -> dict[str, dict[int, pd.Da
     return fake_metric_runs(values, "driving_score")
 
 
-def test_a_figure_of_many_metrics_wraps_its_panels_onto_rows(tmp_path) -> None:
-    eight = "Collision,RC,DS,any_collision/recall,any_collision/precision,any_collision/auroc,"
-    eight += "any_collision/auroc_k1,any_collision/auroc_k3"
-    runs = fake_metric_runs({"rawmpc": [[0, 1], [1, 1], [0, 0]]}, "collision")
+def runs_of_metrics(metrics: list[str], scores: list[list[float]]) -> dict:
+    """One row, ``rawmpc``, whose seeds' routes have ``scores`` in each of ``metrics``."""
+    parts = [fake_metric_runs({"rawmpc": scores}, metric)["rawmpc"] for metric in metrics]
+    return {"rawmpc": {seed: pd.concat([p[seed] for p in parts]) for seed in parts[0]}}
 
-    def size(metrics: str) -> tuple[int, int]:
-        cfg = sweep_cfg("ablation=quality", f"ablation.metrics=[{metrics}]")
+
+def test_a_figure_of_many_metrics_wraps_its_panels_onto_rows(tmp_path) -> None:
+    eight = ["DS", "SR", "Efficiency", "Comfortness", "RC", "Collision", "OffRoad", "Stuck"]
+    runs = runs_of_metrics([report.COLUMNS[c][0] for c in eight], [[0, 1], [1, 1], [0, 0]])
+
+    def size(metrics: list[str]) -> tuple[int, int]:
+        cfg = sweep_cfg("ablation=quality", f"ablation.metrics=[{','.join(metrics)}]")
         table = report.build_table(cfg.ablation, runs)
         height, width, _ = plt.imread(report.plot(table, cfg.ablation, tmp_path / "q.png")).shape
         return width, height
 
     assert report.PANELS_PER_ROW == 4
-    (width_4, height_4), (width_8, height_8) = size(eight.rsplit(",", 4)[0]), size(eight)
+    (width_4, height_4), (width_8, height_8) = size(eight[:4]), size(eight)
     assert width_8 == width_4  # four panels side by side in both
     assert height_8 > 1.5 * height_4  # a second row of panels below the first
+
+
+def test_metrics_no_row_has_get_neither_a_panel_nor_a_column(tmp_path) -> None:
+    runs = runs_of_metrics(["collision", "route_completion"], [[0, 1], [1, 1], [0, 0]])
+    with_events = "Collision,RC,any_collision/recall,any_collision/auroc"
+    cfg = sweep_cfg("ablation=quality", f"ablation.metrics=[{with_events}]")
+    table = report.build_table(cfg.ablation, runs)
+    assert report.shown_metrics(table, cfg.ablation) == ["Collision", "RC"]
+    columns = report.wide_strings(table, cfg.ablation, latex=False).columns
+    assert sorted(set(columns.get_level_values(0))) == ["Collision", "RC"]
+    shown = plt.imread(report.plot(table, cfg.ablation, tmp_path / "shown.png")).shape
+    two = sweep_cfg("ablation=quality", "ablation.metrics=[Collision,RC]").ablation
+    alone = plt.imread(report.plot(report.build_table(two, runs), two, tmp_path / "two.png"))
+    assert shown == alone.shape  # two panels, as if only the two metrics had been asked for
+    # A paper value alone keeps its metric: the paper's side of a row not run is still shown.
+    table.loc[table.metric == "any_collision/auroc", "paper"] = 0.9
+    assert report.shown_metrics(table, cfg.ablation) == ["Collision", "RC", "any_collision/auroc"]
+
+
+def test_a_report_says_what_made_it_and_on_which_routes() -> None:
+    cfg = sweep_cfg("ablation=quality")
+    runs = fake_metric_runs({"rawmpc": [[50, 60, 70], [40, 50]]}, "driving_score")
+    runs["rawmpc"][1]["route_seed"] += 10_000  # route seeds 10000 and 10001
+    other = fake_metric_runs({"rawmpc": [[1]]}, "kept")["rawmpc"][0]  # an event episode
+    runs["proposer_alone"] = {0: other.assign(scenario="merge")}
+    routes = report.driven_routes(runs)
+    assert routes == "Routes: highway 2–3 a training seed (route seeds 0–10001)."
+    command = report.command_line("rawmpc_lit.report", ["ablation=quality", "a=[x, y]"])
+    assert command == "python -m rawmpc_lit.report ablation=quality 'a=[x, y]'"
+    table = report.build_table(cfg.ablation, runs)
+    text = report.markdown(table, [], cfg.ablation, routes, command)
+    assert f"Made with `{command}`." in text and routes in text
+    assert report.driven_routes({}) == "" and "Routes:" not in report.markdown(
+        table, [], cfg.ablation
+    )
 
 
 def test_cells_average_over_seeds_and_pair_differences_by_seed() -> None:
@@ -397,6 +437,10 @@ def test_smoke_sweep_of_an_ablation_ends_in_a_report_of_real_numbers(tmp_path) -
     assert np.isfinite(table["mean"]).all() and (table["paper"] > 0).all()
     text = (reports / "horizon.md").read_text()
     assert "H=1" in text and "## Claims" in text
+    made = next(line for line in text.splitlines() if line.startswith("Made with"))
+    assert made.startswith("Made with `python -m rawmpc_lit.sweep ")
+    assert "ablation.row=h1,h5" in made
+    assert "Routes: highway 1 a training seed (route seeds 10000–10000)" in text
     assert "\\toprule" in (reports / "horizon.tex").read_text()
     assert (reports / "figures" / "horizon.png").stat().st_size > 5_000
 
