@@ -144,3 +144,42 @@ def test_scenarios_do_not_leak_into_each_other() -> None:
     second = rollout("rawmpc/highway-v0", 5, 6)
     for a, b in zip(first, second, strict=True):
         np.testing.assert_array_equal(a["bev"], b["bev"])
+
+
+def test_traffic_stopped_short_of_the_barriers_stays_put_instead_of_reversing() -> None:
+    from highway_env.vehicle.behavior import IDMVehicle
+
+    env = make_env("rawmpc/construction-zone-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    lane_index, start, _ = u.zone
+    lane = u.road.network.get_lane(lane_index)
+    car = IDMVehicle(u.road, lane.position(start - 6.0, 0.0), lane.heading_at(start), speed=0.0)
+    car.enable_lane_change = False
+    u.road.vehicles.append(car)
+    car.act()
+    assert car.action["acceleration"] < -1.0  # IDM brakes at a standstill, too close to them
+    frames = []
+    u.frame_callbacks.append(
+        lambda e: frames.append((car.speed, lane.local_coordinates(car.position)[0]))
+    )
+    env.step(np.array([0.0, 0.0, 0.0]))
+    speeds, positions = np.array(frames).T
+    assert len(frames) == 5 and (speeds == 0.0).all()  # highway-env's own would reach -3 m/s
+    assert np.all(np.diff(positions) >= 0) and positions[0] >= start - 6.0
+    env.close()
+
+
+def test_no_vehicle_of_a_route_drives_backwards() -> None:
+    env = make_env("rawmpc/construction-zone-v0", {"expert_in_info": True})
+    _, info = env.reset(seed=1000)  # a queue forms at the barriers, and one car would reverse
+    slowest = []
+    env.unwrapped.frame_callbacks.append(
+        lambda e: slowest.append(min(v.speed for v in e.road.vehicles))
+    )
+    done = False
+    while not done:
+        _, _, terminated, truncated, info = env.step(info["expert_action"])
+        done = terminated or truncated
+    assert min(slowest) == 0.0  # some car stopped (at -0.65 m/s in highway-env's traffic)
+    env.close()

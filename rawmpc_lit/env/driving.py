@@ -17,6 +17,12 @@ With ``record_frames`` the info also carries the ego's state at every simulation
 step (``frames``: x, y, heading, speed, and the mean speed of the vehicles within
 ``surround_radius``, NaN if none), which the benchmark's comfort and efficiency metrics need.
 ``frame_callbacks`` (functions of the env) run after every simulation frame.
+
+Traffic never drives backwards: highway-env lets a vehicle's speed fall to
+``Vehicle.MIN_SPEED`` (-40 m/s), and IDM brakes at up to its ``ACC_MAX`` (6 m/s²) wherever the gap
+ahead is short of the one it wants, also at a standstill, so a car queued at the construction
+zone's barriers reverses at several m/s into whoever is behind or beside it. Every vehicle's speed
+is held at 0 or more after each simulation frame (``hold_traffic_forward``).
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from typing import Any
 
 import numpy as np
 from highway_env.envs.common.abstract import AbstractEnv
+from highway_env.road.road import Road
 
 from rawmpc_lit.env.action import DrivingAction, validate_action
 from rawmpc_lit.env.events import EVENT_TYPES, EventMonitor, StepEvents
@@ -53,6 +60,14 @@ def deep_update(base: dict[str, Any], delta: Mapping[str, Any]) -> dict[str, Any
         else:
             base[key] = value
     return base
+
+
+def hold_traffic_forward(road: Road) -> None:
+    """Stop, rather than reverse, every vehicle that braked past a standstill (module
+    docstring): the next frame moves it by its speed, so it does not move backwards."""
+    for vehicle in road.vehicles:
+        if vehicle.speed < 0.0:
+            vehicle.speed = 0.0
 
 
 class DrivingScenario(AbstractEnv):
@@ -169,6 +184,7 @@ class DrivingScenario(AbstractEnv):
 
         def step_frame(dt: float) -> None:
             road_step(dt)
+            hold_traffic_forward(self.road)
             if self.config["record_frames"]:
                 self.frame_log.append(self.frame_state())
             for callback in self.frame_callbacks:
