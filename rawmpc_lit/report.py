@@ -5,7 +5,9 @@ From the sweep's results store (``sweep_dir/results.sqlite``) it writes ``report
 beside each value) and ``.csv``, and ``reports/figures/<name>.png`` (each metric per row with its
 95% interval). Every value is the mean over seeds with the Student-t 95% interval over the
 seeds' means (clipped to the metric's range) and ``n`` seeds (with one seed, or seeds that all
-reproduced one run, the interval is over that run's routes). The paper's number stands beside
+reproduced one run, the interval is over that run's routes; where every seed gives a share of
+routes or a rate the same value, such as no collision on any route, Wilson's or the Poisson
+interval of all their routes). The paper's number stands beside
 ours, and each claim of ``ablations/<name>.yaml`` gets a verdict decided by the interval of the
 difference (paired by seed): reproduced (above 0 for every comparison), contradicted (below 0
 for one) or inconclusive.
@@ -36,7 +38,7 @@ from scipy import stats
 
 from rawmpc_lit import wandb_log
 from rawmpc_lit.eval import events
-from rawmpc_lit.eval.metrics import mean_ci
+from rawmpc_lit.eval.metrics import mean_ci, wilson
 from rawmpc_lit.eval.runner import DONE_METRIC
 from rawmpc_lit.eval.store import ResultStore
 from rawmpc_lit.eval.table import (
@@ -107,23 +109,46 @@ def replicates(runs: dict[int, pd.DataFrame]) -> bool:
     return len(tables) >= 2 and all(t.equals(tables[0]) for t in tables[1:])
 
 
+def pooled_interval(runs: dict[int, pd.DataFrame], column: str) -> tuple[float, float]:
+    """The 95% interval of every seed's routes taken together: Wilson's for a share of routes
+    (a ``COLUMNS`` metric each route scores 0 or 1), Garwood's Poisson one for a ``RATES``
+    column; NaN for any other column."""
+    if column in RATES:
+        _, low, high = rate(pd.concat([by_item(run) for run in runs.values()]), column)
+        return low, high
+    if column in COLUMNS:
+        scale = COLUMNS[column][1]
+        scores = np.concatenate([column_values(run, column) for run in runs.values()]) / scale
+        if len(scores) and np.isin(scores, (0.0, 1.0)).all():
+            low, high = wilson(int(scores.sum()), len(scores))
+            return low * scale, high * scale
+    return math.nan, math.nan
+
+
 def cell(runs: dict[int, pd.DataFrame], column: str) -> Cell:
     """Mean over seeds with the interval over seeds; over items when there is one seed, or when
     the seeds are ``replicates`` of one run (whose spread over seeds, zero, says nothing of how
-    far its mean could lie from the agent's)."""
+    far its mean could lie from the agent's). Where every seed (or every route of the one seed)
+    gives a share of routes or a rate the same value (no route collided, say), that interval has
+    no width, and the ``pooled_interval`` of the routes stands instead."""
     if replicates(runs):
         first = min(runs)
         runs = {first: runs[first]}
     per_seed = np.array([seed_value(run, column) for run in runs.values()])
     per_seed = per_seed[np.isfinite(per_seed)]
     if len(per_seed) >= 2:
-        return Cell(*mean_ci(per_seed, bounds=bounds(column)), len(per_seed))
-    if len(per_seed) == 1 and column in COLUMNS:
+        (mean, low, high), n = mean_ci(per_seed, bounds=bounds(column)), len(per_seed)
+    elif len(per_seed) == 1 and column in COLUMNS:
         items = column_values(next(iter(runs.values())), column)
-        return Cell(*mean_ci(items, bounds=bounds(column)), len(items))
-    if len(per_seed) == 1 and column in RATES:  # the run's Poisson interval
+        (mean, low, high), n = mean_ci(items, bounds=bounds(column)), len(items)
+    elif len(per_seed) == 1 and column in RATES:  # the run's Poisson interval
         return Cell(*rate(by_item(next(iter(runs.values()))), column), 1)
-    return Cell(float(per_seed[0]) if len(per_seed) else math.nan, math.nan, math.nan, 1)
+    else:
+        return Cell(float(per_seed[0]) if len(per_seed) else math.nan, math.nan, math.nan, 1)
+    pooled = pooled_interval(runs, column) if low == high else (math.nan, math.nan)
+    if np.isfinite(pooled).all():
+        low, high = pooled
+    return Cell(mean, low, high, n)
 
 
 def seed_differences(
@@ -458,8 +483,9 @@ def markdown(
         "",
         *([f"Made with `{command}`.", ""] if command else []),
         f"Ours: mean [95% interval] over seeds ({'/'.join(map(str, seeds))} per row; with one"
-        " seed, or seeds that all reproduced one run, over its routes), the delta to the default"
-        f" row `{ablation.default}` in brackets, the best value bold. Paper: "
+        " seed, or seeds that all reproduced one run, over its routes; where every seed gives a"
+        " share of routes or a rate the same value, over all their routes), the delta to the"
+        f" default row `{ablation.default}` in brackets, the best value bold. Paper: "
         f"{spec.get('paper_setting', 'the paper')}.{' ' + routes if routes else ''}",
         "",
         flat_columns(wide_strings(table, ablation, latex=False)).to_markdown(),

@@ -275,6 +275,28 @@ def test_route_share_tells_route_noise_from_training_noise(seed_effect: float) -
     assert share == pytest.approx(expected, rel=0.25)
 
 
+def test_seeds_that_all_score_no_collision_get_the_interval_of_all_their_routes() -> None:
+    from rawmpc_lit.eval.metrics import poisson_rate, wilson
+
+    none = fake_metric_runs({"a": [[0] * 40, [0] * 41, [0] * 39]}, "collision")["a"]
+    c = report.cell(none, "Collision")
+    assert (c.mean, c.low, c.n) == (0.0, 0.0, 3)
+    assert c.high == pytest.approx(100 * wilson(0, 120)[1])  # 3.1 %, not the seeds' [0, 0]
+    one = report.cell({0: none[0]}, "Collision")  # one seed: over its 40 routes
+    assert (one.low, one.n) == (0.0, 40) and one.high == pytest.approx(100 * wilson(0, 40)[1])
+    metres = fake_metric_runs({"a": [[250.0] * n for n in (40, 41, 39)]}, "progress_m")["a"]
+    driven = {seed: pd.concat([none[seed], metres[seed]]) for seed in none}
+    per_km = report.cell(driven, "CollisionPerKm")
+    assert (per_km.mean, per_km.low) == (0.0, 0.0)
+    assert per_km.high == pytest.approx(1000 * poisson_rate(0, 30_000.0)[2])  # 30 km driven
+    # Seeds that differ keep the interval over the seeds; so do equal seeds of a score (below).
+    some = report.cell(
+        fake_metric_runs({"a": [[0, 1], [0, 0], [1, 0]]}, "collision")["a"], "Collision"
+    )
+    low, high = stats.t.interval(0.95, 2, loc=100 / 3, scale=stats.sem([50, 0, 50]))
+    assert (some.low, some.high) == pytest.approx((0.0, min(high, 100.0))) and low < 0
+
+
 def test_seeds_that_reproduce_one_run_count_as_one_seed() -> None:
     same = report.cell(fake_runs({"idm": [[80, 90, 100]] * 3})["idm"], "DS")
     one = report.cell(fake_runs({"idm": [[80, 90, 100]]})["idm"], "DS")
