@@ -45,6 +45,7 @@ from rawmpc_lit.eval.table import (
     COLUMNS,
     LOWER_IS_BETTER,
     RATES,
+    SHARES,
     by_item,
     column_values,
     pivots_kept,
@@ -111,16 +112,16 @@ def replicates(runs: dict[int, pd.DataFrame]) -> bool:
 
 def pooled_interval(runs: dict[int, pd.DataFrame], column: str) -> tuple[float, float]:
     """The 95% interval of every seed's routes taken together: Wilson's for a share of routes
-    (a ``COLUMNS`` metric each route scores 0 or 1), Garwood's Poisson one for a ``RATES``
+    (``SHARES``, as ``table.summarize`` gives a run's), Garwood's Poisson one for a ``RATES``
     column; NaN for any other column."""
     if column in RATES:
         _, low, high = rate(pd.concat([by_item(run) for run in runs.values()]), column)
         return low, high
-    if column in COLUMNS:
+    if column in SHARES:
         scale = COLUMNS[column][1]
-        scores = np.concatenate([column_values(run, column) for run in runs.values()]) / scale
-        if len(scores) and np.isin(scores, (0.0, 1.0)).all():
-            low, high = wilson(int(scores.sum()), len(scores))
+        hits = np.concatenate([column_values(run, column) for run in runs.values()]) / scale
+        if len(hits):
+            low, high = wilson(int(hits.sum()), len(hits))
             return low * scale, high * scale
     return math.nan, math.nan
 
